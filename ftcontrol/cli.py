@@ -1,0 +1,364 @@
+"""The ``ftcontrol`` command line.
+
+Subcommands: ``analyze``, ``run``, ``compare``, ``campaign``, ``figures``, ``model from-dh``.
+Every user mistake (bad file, field, option) prints one line ``ftcontrol: error: ...`` on
+stderr and exits with status 2; an interrupted run exits with 130.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import DimensionError, InputError
+
+__all__ = ["main", "build_parser"]
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose usage errors are one line and exit with status 2."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
+
+
+# ---------------------------------------------------------------------- analyze
+def _parse_matrix(text: str) -> np.ndarray:
+    rows = [r for r in text.split(";")]
+    try:
+        vals = [[float(x) for x in r.replace(" ", ",").split(",") if x.strip()] for r in rows]
+    except ValueError as exc:
+        raise InputError(f"not a matrix of numbers ({exc}); use rows separated by ';', entries by ','", field="--jacobian") from None
+    if not vals or any(len(r) == 0 for r in vals):
+        raise InputError("empty row; use e.g. \"1,0,-1,0;0,1,0,-1\"", field="--jacobian")
+    if len({len(r) for r in vals}) != 1:
+        raise InputError(f"rows have different lengths {[len(r) for r in vals]}", field="--jacobian")
+    A = np.asarray(vals, dtype=float)
+    if not np.all(np.isfinite(A)):
+        raise InputError("holds a NaN or infinite entry", field="--jacobian")
+    return A
+
+
+def _parse_q(text: str, n: int, names: Sequence[str]) -> np.ndarray:
+    try:
+        q = np.asarray([float(x) for x in text.split(",") if x.strip()], dtype=float)
+    except ValueError as exc:
+        raise InputError(f"not a comma-separated list of numbers ({exc})", field="--q") from None
+    if q.size != n:
+        raise DimensionError(f"expected {n} joint values ({', '.join(names)}), got {q.size}", field="--q")
+    if not np.all(np.isfinite(q)):
+        raise DimensionError("holds a NaN or infinite value", field="--q")
+    return q
+
+
+def analyze_report(
+    J: np.ndarray, joint_names: Sequence[str], *, failures: int = 1, scale: float | None = None, extra: dict[str, Any] | None = None
+) -> dict[str, Any]:
+    """The ``ftcontrol analyze --json`` object for Jacobian ``J`` (see the README)."""
+    from .measures import all_set_relative_manipulability, fault_tolerance, intolerant_joints, worst_case_set
+
+    ft = fault_tolerance(J)
+    m, n = J.shape
+    if failures < 1 or failures > n:
+        raise InputError(f"must be in 1..{n}, got {failures}", field="--failures")
+    rep: dict[str, Any] = {
+        "m": m,
+        "n": n,
+        "joints": list(joint_names),
+        "w": ft.w,
+        "r": ft.r.tolist(),
+        "w_reduced": ft.w_reduced.tolist(),
+        "min_r": ft.min_r,
+        "min_w_reduced": ft.min_w_reduced,
+        "singular_values": ft.singular_values.tolist(),
+        "rank": ft.rank,
+        "redundancy": ft.redundancy,
+        "intolerant": [joint_names[i] for i in intolerant_joints(ft.r)],
+        "scale": scale,
+    }
+    if extra:
+        rep.update(extra)
+    if failures >= 2:
+        sets = all_set_relative_manipulability(ft, failures)
+        rep["sets"] = [{"joints": [joint_names[i] for i in F], "r": r, "w": r * ft.w} for F, r in sets.items()]
+        ws = worst_case_set(ft, failures)
+        rep["worst_set"] = {"joints": [joint_names[i] for i in ws.joints], "r": ws.r, "w": ws.w}
+    return rep
+
+
+def _print_analysis(rep: dict[str, Any]) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    con = Console()
+    head = f"m = {rep['m']} task rows, n = {rep['n']} joints, rank {rep['rank']}, redundancy {rep['redundancy']}"
+    if rep.get("scale") is not None:
+        head += f", linear rows scaled by 1/L, L = {rep['scale']:.4g} m"
+    con.print(head)
+    if "task" in rep:
+        con.print(f"model {rep.get('model')}, site {rep.get('site')}, task {rep['task']}")
+    con.print(f"w = {rep['w']:.6g}   min r_i = {rep['min_r']:.6g}   min w_i = {rep['min_w_reduced']:.6g}")
+    t = Table(title="single failures (joint i locked)")
+    t.add_column("joint")
+    t.add_column("r_i", justify="right")
+    t.add_column("w_i", justify="right")
+    t.add_column("")
+    for name, r, w in zip(rep["joints"], rep["r"], rep["w_reduced"]):
+        t.add_row(name, f"{r:.6f}", f"{w:.6g}", "[red]intolerant[/red]" if name in rep["intolerant"] else "")
+    con.print(t)
+    con.print("intolerant joints: " + (", ".join(rep["intolerant"]) or "none"))
+    if "sets" in rep:
+        k = len(rep["sets"][0]["joints"])
+        t2 = Table(title=f"{k}-joint failure sets")
+        t2.add_column("joints")
+        t2.add_column("r_F", justify="right")
+        t2.add_column("w_F", justify="right")
+        for s in rep["sets"]:
+            t2.add_row(",".join(s["joints"]), f"{s['r']:.6f}", f"{s['w']:.6g}")
+        con.print(t2)
+        ws = rep["worst_set"]
+        con.print(f"worst set: {','.join(ws['joints'])}  r_F = {ws['r']:.6f}")
+
+
+def cmd_analyze(args: argparse.Namespace) -> int:
+    if (args.model is None) == (args.jacobian is None):
+        raise InputError("give either a MODEL.xml or --jacobian \"...\" (not both)", field="analyze")
+    if args.jacobian is not None:
+        J = _parse_matrix(args.jacobian)
+        names = [f"j{i + 1}" for i in range(J.shape[1])]
+        rep = analyze_report(J, names, failures=args.failures)
+    else:
+        from .kinematics import ArmKinematics, load_model
+
+        model = load_model(args.model)
+        if args.scale is not None and not (math.isfinite(args.scale) and args.scale > 0):
+            raise InputError(f"must be a positive length in metres, got {args.scale}", field="--scale")
+        try:
+            kin = ArmKinematics(model, args.site, args.task, args.scale)
+        except InputError as exc:
+            raise type(exc)(exc.detail, source=args.model, field=exc.field) from None
+        if args.q is None:
+            q = model.key_qpos[0][kin.qpos_ids] if model.nkey else model.qpos0[kin.qpos_ids]
+        else:
+            q = _parse_q(args.q, kin.n, kin.joint_names)
+        st = kin.evaluate(q, hessian=False)
+        rep = analyze_report(
+            st.J, kin.joint_names, failures=args.failures, scale=kin.scale,
+            extra={"model": str(args.model), "site": args.site, "task": str(kin.task), "q": [float(x) for x in q]},
+        )
+    if args.json:
+        print(json.dumps(rep))
+    else:
+        _print_analysis(rep)
+    return 0
+
+
+# ---------------------------------------------------------------------- run
+def _resolve_scenario_path(arg: str | None) -> Path:
+    if arg is not None:
+        return Path(arg)
+    from .scenario import default_scenario_path
+
+    local = Path.cwd() / "scenarios" / "iiwa_pose_circle.toml"
+    return local if local.is_file() else default_scenario_path()
+
+
+def _fmt(x: Any, unit: str = "", scale: float = 1.0, digits: int = 3) -> str:
+    if x is None:
+        return "-"
+    if isinstance(x, bool):
+        return "yes" if x else "no"
+    return f"{x * scale:.{digits}f}{unit}"
+
+
+def print_summary(s: dict[str, Any]) -> None:
+    """Short human-readable summary of one run."""
+    from rich.console import Console
+
+    con = Console()
+    pre, post = s["tracking"]["pre_failure"], s["tracking"]["post_failure"]
+    con.print(f"[bold]{s['scenario']}[/bold]  strategy [cyan]{s['strategy']}[/cyan]  ({s['task']} task, {len(s['joints'])} joints)")
+    for f in s["failures"]:
+        con.print(
+            f"  failure: {f['joint']} locked at t = {f['time']:.3f} s (detected {f['detected_time']:.3f} s) at "
+            f"{f['locked_angle']:.4f} rad; r = {_fmt(f['r_at_failure'])}, w_i = {_fmt(f['w_at_failure'], digits=4)}"
+        )
+    con.print(
+        f"  tracking pre-failure: rms {_fmt(pre['rms_position'], ' mm', 1e3, 2)}, max {_fmt(pre['max_position'], ' mm', 1e3, 2)}"
+        + (f", orientation max {_fmt(pre['max_orientation'], ' mrad', 1e3, 2)}" if pre["max_orientation"] is not None else "")
+    )
+    if s["failures"]:
+        con.print(
+            f"  tracking post-failure: rms {_fmt(post['rms_position'], ' mm', 1e3, 2)}, max {_fmt(post['max_position'], ' mm', 1e3, 2)}"
+            + (f", orientation max {_fmt(post['max_orientation'], ' mrad', 1e3, 2)}" if post["max_orientation"] is not None else "")
+        )
+    con.print(
+        f"  task completed: {_fmt(s['task_completed'])} (tolerance {s['tolerance'] * 1e3:.1f} mm)   "
+        f"min r pre-failure {_fmt(s['min_r_pre_failure'])}   final min r {_fmt(s['final_min_r'])}   final w {_fmt(s['final_w'], digits=4)}"
+    )
+    con.print(
+        f"  slack solves {s['slack_solves']}, steps at a joint limit {s['joint_limit_steps']}, locked drift "
+        f"{_fmt(s['locked_drift_max'], ' mrad', 1e3, 3)}; {s['sim_time']:.2f} s simulated in {s['wall_time']:.2f} s "
+        f"({_fmt(s['realtime_factor'], 'x real time', digits=1)})"
+    )
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from .run import run_scenario
+    from .scenario import load_scenario
+
+    sc = load_scenario(_resolve_scenario_path(args.scenario))
+    if args.strategy is not None:
+        from .controller import STRATEGIES
+
+        if args.strategy not in STRATEGIES:
+            raise InputError(f"unknown strategy {args.strategy!r}; valid: {', '.join(STRATEGIES)}", field="--strategy")
+    out = Path(args.out) if args.out else Path("runs") / sc.display_name
+    try:
+        res = run_scenario(
+            sc, strategy=args.strategy, out_dir=out, log=not args.no_log, spawn=args.spawn,
+            progress=not args.json and sys.stderr.isatty(),
+        )
+    except KeyboardInterrupt:
+        print(f"ftcontrol: interrupted; partial results in {out} (summary marked incomplete)", file=sys.stderr)
+        return 130
+    if args.json:
+        print(json.dumps(res.summary))
+    else:
+        print_summary(res.summary)
+        files = [str(p) for p in (res.rrd_path, res.summary_path) if p is not None]
+        print("wrote " + ", ".join(files) + (f"  (replay: rerun {res.rrd_path})" if res.rrd_path else ""))
+    return 0
+
+
+# ---------------------------------------------------------------------- figures / model
+def cmd_figures(args: argparse.Namespace) -> int:
+    from .figures import write_figures
+
+    if args.resolution < 3:
+        raise InputError(f"must be >= 3, got {args.resolution}", field="--resolution")
+    paths = write_figures(Path(args.out), resolution=args.resolution)
+    for p in paths:
+        print(f"wrote {p}")
+    return 0
+
+
+def cmd_model_from_dh(args: argparse.Namespace) -> int:
+    from .dh import write_dh_model
+
+    out = write_dh_model(args.table, args.output, modified=args.modified)
+    print(f"wrote {out}")
+    return 0
+
+
+# ---------------------------------------------------------------------- compare / campaign
+def cmd_compare(args: argparse.Namespace) -> int:
+    from .compare import run_compare
+
+    return run_compare(args)
+
+
+def cmd_campaign(args: argparse.Namespace) -> int:
+    from .campaign import run_campaign_cli
+
+    return run_campaign_cli(args)
+
+
+# ---------------------------------------------------------------------- parser
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of the ``ftcontrol`` command."""
+    p = _Parser(
+        prog="ftcontrol",
+        description="Fault-tolerant redundancy resolution for redundant arms: the fault-tolerance measures of "
+        "Roberts & Maciejewski (1996), a QP controller that climbs them in MuJoCo, locked-joint failures, Rerun logs.",
+    )
+    from . import __version__
+
+    p.add_argument("--version", action="version", version=f"ftcontrol {__version__}")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+
+    a = sub.add_parser("analyze", help="fault-tolerance measures of a model at a configuration, or of a raw Jacobian",
+                       description="Report w, r_i, w_i per joint, rank, redundancy, intolerant joints and (K >= 2) every K-set's r_F.")
+    a.add_argument("model", nargs="?", help="MJCF model file")
+    a.add_argument("--jacobian", help='raw matrix, rows separated by ";", e.g. "1,0,-1,0;0,1,0,-1"')
+    a.add_argument("--site", default="ee", help="end-effector site (default: ee)")
+    a.add_argument("--q", help="joint angles q1,q2,... in rad (default: first keyframe, else qpos0)")
+    a.add_argument("--task", default="pose", help="pose | position | planar-xy | rows like x,y,rz (default: pose)")
+    a.add_argument("--scale", type=float, help="length L (m) dividing the linear rows (default: the arm's reach)")
+    a.add_argument("--failures", type=int, default=1, metavar="K", help="also report every K-joint failure set (K >= 2)")
+    a.add_argument("--json", action="store_true", help="print one JSON object")
+    a.set_defaults(func=cmd_analyze)
+
+    r = sub.add_parser("run", help="simulate a scenario and log it to Rerun",
+                       description="Run a scenario (default: scenarios/iiwa_pose_circle.toml); writes DIR/run.rrd and DIR/summary.json.")
+    r.add_argument("scenario", nargs="?", help="scenario TOML file (default: the iiwa pose circle with one failure)")
+    r.add_argument("--strategy", help="override [controller].strategy")
+    r.add_argument("--out", help="output folder (default: runs/<scenario name>)")
+    r.add_argument("--no-log", action="store_true", help="do not write the Rerun recording")
+    r.add_argument("--spawn", action="store_true", help="open the recording in the Rerun viewer")
+    r.add_argument("--json", action="store_true", help="print the summary as JSON")
+    r.set_defaults(func=cmd_run)
+
+    c = sub.add_parser("compare", help="run one scenario under several strategies; table, plots, recordings")
+    c.add_argument("scenario", help="scenario TOML file")
+    c.add_argument("--strategies", default="all", help="comma list or 'all' (default: all)")
+    c.add_argument("--out", help="output folder (default: runs/compare-<scenario>)")
+    c.add_argument("--no-log", action="store_true", help="do not write Rerun recordings")
+    c.add_argument("--workers", type=int, default=1, help="parallel worker processes (default 1)")
+    c.set_defaults(func=cmd_compare)
+
+    g = sub.add_parser("campaign", help="failure-injection campaign over strategies x joints x failure times")
+    g.add_argument("scenario", help="scenario TOML file")
+    g.add_argument("--strategies", default="all", help="comma list or 'all'")
+    g.add_argument("--joints", default="all", help="'all' or comma list of joint names")
+    g.add_argument("--times", default="5", help="N evenly spaced failure times over the path, or t1,t2,... in s")
+    g.add_argument("--failures", type=int, default=1, choices=[1, 2], help="joints failing per cell (1 or 2)")
+    g.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
+    g.add_argument("--backend", default="local", choices=["local", "ray"], help="local processes or a Ray cluster")
+    g.add_argument("--address", help="Ray cluster address (default: start a local one)")
+    g.add_argument("--out", help="output folder (default: runs/campaign-<scenario>)")
+    g.add_argument("--seed", type=int, default=0, help="base seed (default 0)")
+    g.add_argument("--seeds", type=int, default=1, help="seeds per cell (run-to-run spread; default 1)")
+    g.add_argument("--resume", action="store_true", help="redo only the cells missing from --out")
+    g.set_defaults(func=cmd_campaign)
+
+    f = sub.add_parser("figures", help="reproduce Fig. 3 and Fig. 4 of the paper (planar 3R)")
+    f.add_argument("--out", default="figures", help="output folder (default: figures)")
+    f.add_argument("--resolution", type=int, default=361, help="grid points per axis (default 361)")
+    f.set_defaults(func=cmd_figures)
+
+    mo = sub.add_parser("model", help="model tools")
+    msub = mo.add_subparsers(dest="model_command", metavar="SUBCOMMAND")
+    msub.required = True
+    dh = msub.add_parser("from-dh", help="build an MJCF arm from a DH table (CSV with columns a,d,alpha,theta)")
+    dh.add_argument("table", help="CSV file")
+    dh.add_argument("-o", "--output", required=True, help="output MJCF file")
+    dh.add_argument("--modified", action="store_true", help="the table is modified (proximal, Craig) DH")
+    dh.set_defaults(func=cmd_model_from_dh)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``ftcontrol`` console script."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args))
+    except InputError as exc:
+        print(f"ftcontrol: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("ftcontrol: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

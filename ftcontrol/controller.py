@@ -1,0 +1,751 @@
+"""QP resolved-rate controller that spends the redundancy on fault tolerance.
+
+One control step (period ``dt``, seconds) solves, over the velocities ``qdot`` (rad/s) of
+the joints the controller believes are working,
+
+    minimise    1/2 ||qdot||^2 + c^T qdot  [- (k/dt) t + eps/2 t^2]     (strategy terms)
+    subject to  J qdot = v                                            (task, strict)
+                lb <= qdot <= ub                                      (velocity and position limits)
+                G qdot <= h                                           (floor avoidance, mink)
+                [phi_i + dt g_i . qdot >= t  for all i]               (epigraph strategies)
+
+where ``J`` is the scaled task Jacobian of the working joints and ``v = S [v_target + K_p e_p;
+omega_target + K_o e_o]`` the desired task velocity (``e_p`` position error in metres,
+``e_o`` orientation error as a rotation vector in radians, world frame, ``S`` the task's
+row selection and ``1/L`` scaling). Because the task is an equality, any solution is
+``J^+ v + (I - J^+ J) z``: the secondary objective moves the arm only in the task's null
+space (strict priority).
+
+If that QP is infeasible (a limit, a singularity, too few joints left), the controller
+degrades to damped least-squares tracking with the task residual as a penalised slack
+``sigma = v - J qdot`` (eliminated analytically):
+
+    minimise  rho/2 ||J qdot - v||^2 + lambda/2 ||qdot||^2   s.t. the same limits,
+
+and if even that fails it returns zero velocity. It never fails to return a command.
+
+Position limits follow mink's ``ConfigurationLimit``: ``gain (q_min - q)/dt <= qdot <=
+gain (q_max - q)/dt``; velocity limits ``|qdot_i| <= vmax_i``. Both are box bounds.
+
+Strategies (one class each, one hook :meth:`Strategy.qp_terms`):
+
+======================  ===========================================================
+``min-norm``            no secondary objective (minimum-norm velocity)
+``manipulability``      gradient ascent on ``log w`` (Yoshikawa; scale-invariant form)
+``relative-gradient``   gradient ascent on the active ``min_i r_i``
+``relative-softmin``    gradient ascent on ``-1/beta log sum exp(-beta r_i)``
+``relative-maximin``    epigraph QP on ``min_i r_i`` (``phi_i = r_i``)
+``reduced-maximin``     epigraph QP on ``min_i w_i`` (``phi_i = w_i / w``, w frozen)
+``weighted-min``        epigraph QP on ``min_i a_i r_i`` (paper eq. 9)
+``weighted-sum``        gradient ascent on ``sum_i a_i r_i`` (paper eq. 10)
+``pairwise-maximin``    epigraph QP on ``min_{i<j} r_ij^2`` (two failures); falls back to
+                        ``relative-maximin`` when one degree of redundancy remains
+======================  ===========================================================
+
+Gradient strategies add ``c = -k g`` (so the null-space part is ``k P g``); epigraph
+strategies use the objective ``-(k/dt) t``, which gives the same step size ``k`` when a
+single constraint is active.
+"""
+
+from __future__ import annotations
+
+import math
+import types
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import ClassVar, NamedTuple
+
+import mujoco
+import numpy as np
+import qpsolvers
+from numpy.typing import NDArray
+
+from .errors import InputError
+from .gradients import FaultToleranceGradient, fault_tolerance_gradient
+from .kinematics import ArmKinematics
+from .measures import FaultTolerance, fault_tolerance
+
+__all__ = [
+    "STRATEGIES",
+    "ControlOutput",
+    "ControlProblem",
+    "ControllerConfig",
+    "FaultTolerantController",
+    "Strategy",
+    "StrategyContext",
+    "StrategyTerms",
+    "build_control_problem",
+    "build_slack_problem",
+    "make_strategy",
+    "pair_gradients",
+    "solve_control_problem",
+]
+
+FloatArray = NDArray[np.float64]
+SOLVERS: tuple[str, ...] = ("daqp", "osqp")
+
+
+# ---------------------------------------------------------------------- configuration
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Controller parameters (all validated at construction).
+
+    Attributes:
+        strategy: redundancy-resolution strategy name (see :data:`STRATEGIES`).
+        rate: control rate in Hz.
+        solver: QP backend for qpsolvers: ``daqp`` (default, dense active set) or ``osqp``
+            (warm-started from the previous step's solution).
+        position_gain: ``K_p`` in 1/s on the position error.
+        orientation_gain: ``K_o`` in 1/s on the orientation error.
+        gain: ``k``, secondary-objective gain (rad/s per unit gradient).
+        softmin_beta: sharpness ``beta`` of the soft-min.
+        weights: per-joint weights ``a_i >= 0`` (weighted strategies); None = all 1.
+        limit_gain: position-limit gain in (0, 1] (mink's ConfigurationLimit gain).
+        slack_weight: ``rho``, the penalty of the task residual in the fallback QP.
+        damping: ``lambda``, velocity damping in the fallback QP.
+        floor_avoidance: keep the arm's geoms above a geom named ``floor`` (mink
+            CollisionAvoidanceLimit) when the model has one.
+        floor_margin: minimum distance to the floor (m).
+    """
+
+    strategy: str = "relative-maximin"
+    rate: float = 100.0
+    solver: str = "daqp"
+    position_gain: float = 20.0
+    orientation_gain: float = 20.0
+    gain: float = 5.0
+    softmin_beta: float = 20.0
+    weights: tuple[float, ...] | None = None
+    limit_gain: float = 0.5
+    slack_weight: float = 1e4
+    damping: float = 1e-3
+    floor_avoidance: bool = True
+    floor_margin: float = 0.01
+
+    def __post_init__(self) -> None:
+        if self.strategy not in STRATEGIES:
+            raise InputError(f"unknown strategy {self.strategy!r}; valid: {', '.join(STRATEGIES)}", field="strategy")
+        if self.solver not in SOLVERS:
+            raise InputError(f"unknown solver {self.solver!r}; valid: {', '.join(SOLVERS)}", field="solver")
+        for name in ("rate", "position_gain", "orientation_gain", "gain", "softmin_beta", "slack_weight", "damping"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0) or (name in ("rate", "softmin_beta", "slack_weight") and v == 0):
+                raise InputError(f"must be a finite number > 0, got {v!r}", field=name)
+        if not 0 < self.limit_gain <= 1:
+            raise InputError(f"must be in (0, 1], got {self.limit_gain!r}", field="limit_gain")
+        if self.weights is not None and any((not math.isfinite(a)) or a < 0 for a in self.weights):
+            raise InputError(f"weights must be finite and >= 0, got {list(self.weights)}", field="weights")
+
+    @property
+    def dt(self) -> float:
+        """Control period in seconds."""
+        return 1.0 / self.rate
+
+
+# ---------------------------------------------------------------------- strategies
+@dataclass(frozen=True)
+class StrategyContext:
+    """What a strategy sees at one control step (over the working joints only).
+
+    Attributes:
+        grad: measures and gradients of the working joints' Jacobian.
+        dt: control period (s).
+        gain: secondary gain ``k``.
+        beta: soft-min sharpness.
+        weights: ``(n_w,)`` weights of the working joints.
+        protect: ``(n_w,)`` bool, the working joints whose failure the strategy guards
+            against (all but the structurally intolerant ones, see
+            :meth:`ArmKinematics.structurally_intolerant`).
+    """
+
+    grad: FaultToleranceGradient
+    dt: float
+    gain: float
+    beta: float
+    weights: FloatArray
+    protect: NDArray[np.bool_]
+
+
+class StrategyTerms(NamedTuple):
+    """A strategy's contribution to the QP over ``qdot`` (``n_w`` working joints).
+
+    Attributes:
+        linear: ``(n_w,)`` linear cost ``c`` (``-k g`` for gradient ascent on ``g``).
+        epigraph_phi: ``(r,)`` current values ``phi_i`` for an epigraph (maximin) term, or None.
+        epigraph_grad: ``(r, n_w)`` their gradients ``g_i``.
+        epigraph_gain: ``k``; the objective gets ``-(k/dt) t``.
+    """
+
+    linear: FloatArray
+    epigraph_phi: FloatArray | None = None
+    epigraph_grad: FloatArray | None = None
+    epigraph_gain: float = 0.0
+
+
+class Strategy:
+    """A redundancy-resolution strategy: one hook, :meth:`qp_terms`.
+
+    Attributes:
+        name: the strategy's name.
+        uses_gradient: whether it needs the measures' gradients (kinematic Hessian).
+    """
+
+    name: ClassVar[str] = "min-norm"
+    uses_gradient: ClassVar[bool] = False
+
+    def qp_terms(self, ctx: StrategyContext) -> StrategyTerms:
+        """The QP terms at this step."""
+        return StrategyTerms(np.zeros(ctx.grad.ds.shape[1]))
+
+    def measure(self, ft: FaultTolerance, weights: FloatArray) -> float:
+        """The scalar this strategy climbs (for ``initial.mode = "optimize"`` and reports)."""
+        return ft.min_r
+
+
+def _epigraph(ctx: StrategyContext, phi: FloatArray, dphi: FloatArray) -> StrategyTerms:
+    n = ctx.grad.ds.shape[1]
+    if phi.size == 0:
+        return StrategyTerms(np.zeros(n))
+    return StrategyTerms(np.zeros(n), phi, dphi, ctx.gain)
+
+
+class MinNorm(Strategy):
+    """No secondary objective: the minimum-norm velocity that tracks the task."""
+
+    name = "min-norm"
+
+
+class Manipulability(Strategy):
+    """Gradient ascent on ``log w``: ``g_k = tr(J^+ dJ/dq_k)`` (Yoshikawa's measure)."""
+
+    name = "manipulability"
+    uses_gradient = True
+
+    def qp_terms(self, ctx: StrategyContext) -> StrategyTerms:
+        w = ctx.grad.measures.w
+        g = ctx.grad.dw / w if w > 0 else ctx.grad.dw
+        return StrategyTerms(-ctx.gain * g)
+
+    def measure(self, ft: FaultTolerance, weights: FloatArray) -> float:
+        return ft.w
+
+
+class RelativeGradient(Strategy):
+    """Gradient ascent on the active worst case ``r_{i*}``, ``i* = argmin_i r_i``."""
+
+    name = "relative-gradient"
+    uses_gradient = True
+
+    def qp_terms(self, ctx: StrategyContext) -> StrategyTerms:
+        idx = np.flatnonzero(ctx.protect)
+        if idx.size == 0:
+            return StrategyTerms(np.zeros(ctx.grad.ds.shape[1]))
+        i = int(idx[np.argmin(ctx.grad.measures.r[idx])])
+        return StrategyTerms(-ctx.gain * ctx.grad.dr[i])
+
+
+class RelativeSoftmin(Strategy):
+    """Gradient ascent on ``softmin(r) = -1/beta log sum_i exp(-beta r_i)``;
+    gradient ``sum_i pi_i grad r_i`` with ``pi = softmax(-beta r)``."""
+
+    name = "relative-softmin"
+    uses_gradient = True
+
+    def qp_terms(self, ctx: StrategyContext) -> StrategyTerms:
+        idx = np.flatnonzero(ctx.protect)
+        if idx.size == 0:
+            return StrategyTerms(np.zeros(ctx.grad.ds.shape[1]))
+        r = ctx.grad.measures.r[idx]
+        z = -ctx.beta * (r - r.min())
+        pi = np.exp(z)
+        pi /= pi.sum()
+        return StrategyTerms(-ctx.gain * (pi @ ctx.grad.dr[idx]))
+
+
+class RelativeMaximin(Strategy):
+    """Epigraph QP on ``min_i r_i``: ``r_i + dt grad r_i . qdot >= t`` for every protected joint.
+
+    The constraints linearise ``r_i`` itself rather than ``s_i = r_i^2``: ``grad s_i``
+    vanishes wherever ``r_i = 0`` (e.g. every in-plane joint of a 7-DOF arm stretched in a
+    plane), so an ``s``-epigraph could never leave such a configuration, while the
+    subgradient of ``r_i`` (:mod:`ftcontrol.gradients`) points out of it.
+    """
+
+    name = "relative-maximin"
+    uses_gradient = True
+
+    def qp_terms(self, ctx: StrategyContext) -> StrategyTerms:
+        g, p = ctx.grad, ctx.protect
+        return _epigraph(ctx, g.measures.r[p], g.dr[p])
+
+
+class ReducedMaximin(Strategy):
+    """Epigraph QP on ``min_i w_i`` (paper Section V), normalised by the current ``w``:
+    ``(w_i + dt grad w_i . qdot) / w >= t``."""
+
+    name = "reduced-maximin"
+    uses_gradient = True
+
+    def qp_terms(self, ctx: StrategyContext) -> StrategyTerms:
+        g, p = ctx.grad, ctx.protect
+        w = g.measures.w if g.measures.w > 0 else 1.0
+        return _epigraph(ctx, g.measures.w_reduced[p] / w, g.dw_reduced[p] / w)
+
+    def measure(self, ft: FaultTolerance, weights: FloatArray) -> float:
+        return ft.min_w_reduced
+
+
+class WeightedMin(Strategy):
+    """Epigraph QP on the weighted worst case ``min_i a_i r_i`` (eq. 9)."""
+
+    name = "weighted-min"
+    uses_gradient = True
+
+    def qp_terms(self, ctx: StrategyContext) -> StrategyTerms:
+        g, p = ctx.grad, ctx.protect
+        a = ctx.weights
+        return _epigraph(ctx, (a * g.measures.r)[p], (a[:, None] * g.dr)[p])
+
+    def measure(self, ft: FaultTolerance, weights: FloatArray) -> float:
+        return float(np.min(weights * ft.r))
+
+
+class WeightedSum(Strategy):
+    """Gradient ascent on the weighted sum ``sum_i a_i r_i`` (eq. 10)."""
+
+    name = "weighted-sum"
+    uses_gradient = True
+
+    def qp_terms(self, ctx: StrategyContext) -> StrategyTerms:
+        return StrategyTerms(-ctx.gain * (ctx.weights @ ctx.grad.dr))
+
+    def measure(self, ft: FaultTolerance, weights: FloatArray) -> float:
+        return float(weights @ ft.r)
+
+
+def pair_gradients(grad: FaultToleranceGradient, H: FloatArray) -> tuple[FloatArray, FloatArray, list[tuple[int, int]]]:
+    """``r_ij^2 = det(P_FF) = P_ii P_jj - P_ij^2`` for every pair ``i < j`` and its gradient.
+
+    Uses ``dP/dq_k = -(A_k + A_k^T)``, ``A_k = J^+ H[k] P``.
+
+    Returns:
+        ``(phi, dphi, pairs)`` with ``phi`` ``(npairs,)``, ``dphi`` ``(npairs, n)``.
+    """
+    P = grad.projector
+    n = P.shape[0]
+    A = grad.pinv @ H @ P  # (n_k, n, n)
+    dP = -(A + A.transpose(0, 2, 1))  # (k, i, j)
+    iu, ju = np.triu_indices(n, 1)
+    phi = P[iu, iu] * P[ju, ju] - P[iu, ju] ** 2
+    dphi = dP[:, iu, iu] * P[ju, ju] + P[iu, iu] * dP[:, ju, ju] - 2 * P[iu, ju] * dP[:, iu, ju]
+    return phi, dphi.T.copy(), list(zip(iu.tolist(), ju.tolist()))
+
+
+class PairwiseMaximin(Strategy):
+    """Epigraph QP on the worst two-joint relative manipulability ``min_{i<j} r_ij^2``;
+    with one degree of redundancy left it protects against the next single failure
+    (``relative-maximin``)."""
+
+    name = "pairwise-maximin"
+    uses_gradient = True
+    needs_hessian_terms: ClassVar[bool] = True
+
+    def qp_terms(self, ctx: StrategyContext) -> StrategyTerms:
+        raise NotImplementedError("PairwiseMaximin needs the Hessian: use qp_terms_with_hessian")
+
+    def qp_terms_with_hessian(self, ctx: StrategyContext, H: FloatArray) -> StrategyTerms:
+        g = ctx.grad
+        if g.measures.redundancy < 2:
+            return RelativeMaximin().qp_terms(ctx)
+        phi, dphi, pairs = pair_gradients(g, H)
+        keep = np.asarray([bool(ctx.protect[i] and ctx.protect[j]) for i, j in pairs])
+        return _epigraph(ctx, phi[keep], dphi[keep])
+
+    def measure(self, ft: FaultTolerance, weights: FloatArray) -> float:
+        if ft.redundancy < 2:
+            return ft.min_r
+        V2 = ft.null_basis
+        G = V2 @ V2.T
+        d = np.diag(G)
+        M = np.outer(d, d) - G**2
+        iu = np.triu_indices(len(d), 1)
+        return float(np.sqrt(max(M[iu].min(), 0.0)))
+
+
+STRATEGY_CLASSES: dict[str, type[Strategy]] = {
+    c.name: c
+    for c in (
+        MinNorm,
+        Manipulability,
+        RelativeGradient,
+        RelativeSoftmin,
+        RelativeMaximin,
+        ReducedMaximin,
+        WeightedMin,
+        WeightedSum,
+        PairwiseMaximin,
+    )
+}
+STRATEGIES: tuple[str, ...] = tuple(STRATEGY_CLASSES)
+"""Names of all strategies, in a stable order."""
+
+
+def make_strategy(name: str) -> Strategy:
+    """Instantiate a strategy by name.
+
+    Raises:
+        InputError: unknown name (the message lists the valid names).
+    """
+    try:
+        return STRATEGY_CLASSES[name]()
+    except KeyError:
+        raise InputError(f"unknown strategy {name!r}; valid: {', '.join(STRATEGIES)}", field="strategy") from None
+
+
+# ---------------------------------------------------------------------- QP build / solve
+@dataclass(frozen=True)
+class ControlProblem:
+    """An inspectable QP ``min 1/2 x^T P x + q^T x  s.t.  G x <= h, A x = b, lb <= x <= ub``.
+
+    The first ``n_qdot`` variables are the working joints' velocities; an epigraph
+    problem has one more variable ``t``.
+
+    Attributes:
+        kind: ``"task"`` (strict task equality) or ``"slack"`` (least-squares fallback).
+    """
+
+    P: FloatArray
+    q: FloatArray
+    G: FloatArray | None
+    h: FloatArray | None
+    A: FloatArray | None
+    b: FloatArray | None
+    lb: FloatArray
+    ub: FloatArray
+    n_qdot: int
+    kind: str
+
+    def as_qpsolvers(self) -> qpsolvers.Problem:
+        """The same problem as a :class:`qpsolvers.Problem`."""
+        return qpsolvers.Problem(self.P, self.q, self.G, self.h, self.A, self.b, self.lb, self.ub)
+
+
+def _stack_ineq(
+    G_lim: FloatArray | None, h_lim: FloatArray | None, n_extra: int
+) -> tuple[FloatArray | None, FloatArray | None]:
+    if G_lim is None or G_lim.shape[0] == 0:
+        return None, None
+    if n_extra:
+        G_lim = np.hstack([G_lim, np.zeros((G_lim.shape[0], n_extra))])
+    return G_lim, h_lim
+
+
+def build_control_problem(
+    J: FloatArray,
+    v: FloatArray,
+    lb: FloatArray,
+    ub: FloatArray,
+    terms: StrategyTerms,
+    dt: float,
+    G_lim: FloatArray | None = None,
+    h_lim: FloatArray | None = None,
+) -> ControlProblem:
+    """Build the strict-priority QP of the module docstring (pure function).
+
+    Args:
+        J: ``(m, n_w)`` task Jacobian of the working joints.
+        v: ``(m,)`` desired task velocity.
+        lb, ub: ``(n_w,)`` velocity bounds (rad/s).
+        terms: the strategy's terms.
+        dt: control period (s).
+        G_lim, h_lim: extra inequalities ``G qdot <= h`` (e.g. floor avoidance).
+    """
+    m, n = J.shape
+    if terms.epigraph_phi is None:
+        P = np.eye(n)
+        G, h = _stack_ineq(G_lim, h_lim, 0)
+        return ControlProblem(P, terms.linear.copy(), G, h, J, v, lb, ub, n, "task")
+    phi, gphi = terms.epigraph_phi, terms.epigraph_grad
+    assert gphi is not None
+    P = np.eye(n + 1)
+    P[n, n] = 1e-3  # keeps the dense QP strictly convex; t is bounded by the epigraph rows
+    q = np.concatenate([terms.linear, [-terms.epigraph_gain / dt]])
+    # phi_i + dt g_i . qdot >= t   <=>   -dt g_i . qdot + t <= phi_i
+    G_epi = np.hstack([-dt * gphi, np.ones((phi.size, 1))])
+    G_l, h_l = _stack_ineq(G_lim, h_lim, 1)
+    G = G_epi if G_l is None else np.vstack([G_epi, G_l])
+    h = phi.copy() if h_l is None else np.concatenate([phi, h_l])
+    A = np.hstack([J, np.zeros((m, 1))])
+    big = 1e6
+    return ControlProblem(P, q, G, h, A, v, np.append(lb, -big), np.append(ub, big), n, "task")
+
+
+def build_slack_problem(
+    J: FloatArray,
+    v: FloatArray,
+    lb: FloatArray,
+    ub: FloatArray,
+    rho: float,
+    damping: float,
+    G_lim: FloatArray | None = None,
+    h_lim: FloatArray | None = None,
+) -> ControlProblem:
+    """Least-squares fallback: ``min rho/2 ||J qdot - v||^2 + damping/2 ||qdot||^2`` under
+    the limits (the task residual is the eliminated, penalised slack)."""
+    n = J.shape[1]
+    P = rho * (J.T @ J) + damping * np.eye(n)
+    q = -rho * (J.T @ v)
+    G, h = _stack_ineq(G_lim, h_lim, 0)
+    return ControlProblem(P, q, G, h, None, None, lb, ub, n, "slack")
+
+
+def solve_control_problem(
+    problem: ControlProblem, solver: str = "daqp", initvals: FloatArray | None = None
+) -> FloatArray | None:
+    """Solve with qpsolvers; returns ``x`` or None when the solver found no solution."""
+    kwargs: dict[str, object] = {}
+    if solver == "osqp":
+        kwargs = {"eps_abs": 1e-7, "eps_rel": 1e-7, "polish": True, "max_iter": 8000}
+    try:
+        sol = qpsolvers.solve_problem(problem.as_qpsolvers(), solver=solver, initvals=initvals, **kwargs)
+    except Exception:  # solver-side failure counts as "no solution"
+        return None
+    if not sol.found or sol.x is None or not np.all(np.isfinite(sol.x)):
+        return None
+    return np.asarray(sol.x, dtype=np.float64)
+
+
+# ---------------------------------------------------------------------- the controller
+class ControlOutput(NamedTuple):
+    """Result of one control step.
+
+    Attributes:
+        qdot: ``(n,)`` commanded velocity of every arm joint (0 for joints known locked).
+        slack: True if the task QP was infeasible and the fallback was used.
+        measures: fault-tolerance measures of the working joints' Jacobian.
+        r: ``(n,)`` ``r_i`` of every joint over the working joints (NaN for locked ones).
+        pos_err: position error norm (m); ori_err: orientation error angle (rad, NaN if
+            the task has no orientation).
+        min_r: ``min r_i`` over the working joints that are not structurally intolerant
+            (0 when no redundancy is left).
+    """
+
+    qdot: FloatArray
+    slack: bool
+    measures: FaultTolerance
+    r: FloatArray
+    pos_err: float
+    ori_err: float
+    min_r: float
+
+
+def orientation_error(target_quat: FloatArray, quat: FloatArray) -> FloatArray:
+    """Rotation vector ``e_o`` (rad, world frame) that rotates ``quat`` onto ``target_quat``:
+    ``exp([e_o]x) R(quat) = R(target_quat)``."""
+    qinv = np.empty(4)
+    mujoco.mju_negQuat(qinv, quat)
+    dq = np.empty(4)
+    mujoco.mju_mulQuat(dq, target_quat, qinv)
+    e = np.empty(3)
+    mujoco.mju_quat2Vel(e, dq, 1.0)
+    return e
+
+
+@dataclass
+class FaultTolerantController:
+    """Resolved-rate QP controller over the working joints of an arm.
+
+    Args:
+        kinematics: the arm's task kinematics.
+        config: controller parameters.
+        velocity_limits: ``(n,)`` joint speed limits (rad/s).
+    """
+
+    kinematics: ArmKinematics
+    config: ControllerConfig
+    velocity_limits: FloatArray
+    working: NDArray[np.bool_] = field(init=False)
+    slack_solves: int = field(default=0, init=False)
+
+    def __post_init__(self) -> None:
+        kin = self.kinematics
+        n = kin.n
+        self.velocity_limits = np.asarray(self.velocity_limits, dtype=np.float64).reshape(-1)
+        if self.velocity_limits.shape != (n,) or np.any(self.velocity_limits <= 0):
+            raise InputError(f"need {n} positive velocity limits, got {self.velocity_limits.tolist()}", field="velocity_limits")
+        self.working = np.ones(n, dtype=bool)
+        self.strategy = make_strategy(self.config.strategy)
+        w = self.config.weights
+        if w is not None and len(w) != n:
+            raise InputError(f"needs {n} weights (one per joint: {', '.join(kin.joint_names)}), got {len(w)}", field="weights")
+        self.weights = np.ones(n) if w is None else np.asarray(w, dtype=np.float64)
+        self._rows = np.asarray(kin.task.rows)
+        self._row_scale = kin._row_scale
+        self._lin = np.asarray(kin.task.linear_rows)
+        self._ang = np.asarray(kin.task.angular_rows)
+        self._prev: FloatArray | None = None
+        self._floor = self._make_floor_limit()
+        self._v6 = np.zeros(6)
+        self._structural_cache: dict[bytes, tuple[int, ...]] = {}
+        self.structural: tuple[int, ...] = self._structural()
+
+    def _structural(self) -> tuple[int, ...]:
+        key = self.working.tobytes()
+        if key not in self._structural_cache:
+            self._structural_cache[key] = self.kinematics.structurally_intolerant(self.working)
+        return self._structural_cache[key]
+
+    # ------------------------------------------------------------------ setup
+    def _make_floor_limit(self) -> object | None:
+        model = self.kinematics.model
+        if not self.config.floor_avoidance:
+            return None
+        fid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "floor")
+        if fid < 0:
+            return None
+        import mink
+
+        # arm geoms: geoms on bodies moved by the arm joints that can collide
+        arm_bodies = set()
+        for j in self.kinematics.joint_ids:
+            arm_bodies.add(int(model.jnt_bodyid[j]))
+        moved = set()
+        for b in range(model.nbody):
+            a = b
+            while a > 0:
+                if a in arm_bodies:
+                    moved.add(b)
+                    break
+                a = int(model.body_parentid[a])
+        geoms = [
+            g
+            for g in range(model.ngeom)
+            if int(model.geom_bodyid[g]) in moved and (model.geom_contype[g] or model.geom_conaffinity[g])
+        ]
+        # skip geoms on the first moving body (they sit on the floor by design)
+        first = int(model.jnt_bodyid[self.kinematics.joint_ids[0]])
+        geoms = [g for g in geoms if int(model.geom_bodyid[g]) != first]
+        if not geoms:
+            return None
+        return mink.CollisionAvoidanceLimit(
+            model,
+            geom_pairs=[(geoms, [fid])],
+            minimum_distance_from_collisions=self.config.floor_margin,
+            collision_detection_distance=max(0.1, 5 * self.config.floor_margin),
+            gain=0.85,
+        )
+
+    def mark_locked(self, index: int) -> None:
+        """Tell the controller that joint ``index`` is locked: it is excluded from now on."""
+        self.working[index] = False
+        self._prev = None
+        self.structural = self._structural()
+
+    # ------------------------------------------------------------------ one step
+    def desired_task_velocity(
+        self, pos: FloatArray, quat: FloatArray, target_pos: FloatArray, target_quat: FloatArray,
+        target_vel: FloatArray, target_angvel: FloatArray,
+    ) -> tuple[FloatArray, float, float]:
+        """``v = S [v_t + K_p e_p; omega_t + K_o e_o]`` and the error norms (m, rad)."""
+        e_p = target_pos - pos
+        e_o = orientation_error(target_quat, quat)
+        v6 = self._v6
+        v6[:3] = target_vel + self.config.position_gain * e_p
+        v6[3:] = target_angvel + self.config.orientation_gain * e_o
+        v = v6[self._rows] * self._row_scale
+        ori = float(np.linalg.norm(e_o)) if self.kinematics.task.has_orientation else float("nan")
+        return v, float(np.linalg.norm(e_p)), ori
+
+    def step(
+        self,
+        data: mujoco.MjData,
+        target_pos: FloatArray,
+        target_quat: FloatArray,
+        target_vel: FloatArray,
+        target_angvel: FloatArray,
+    ) -> ControlOutput:
+        """One control step at the state held in ``data`` (positions up to date)."""
+        kin = self.kinematics
+        cfg = self.config
+        dt = cfg.dt
+        n = kin.n
+        wk = self.working
+        idx = np.flatnonzero(wk)
+        pos, R = data.site_xpos[kin.site_id], data.site_xmat[kin.site_id]
+        quat = np.empty(4)
+        mujoco.mju_mat2Quat(quat, R)
+        v, pos_err, ori_err = self.desired_task_velocity(pos, quat, target_pos, target_quat, target_vel, target_angvel)
+
+        J6 = kin.spatial_jacobian(data)
+        J_all = J6[self._rows] * self._row_scale[:, None]
+        J = J_all[:, idx]
+        strat = self.strategy
+        grad: FaultToleranceGradient | None = None
+        protect = np.ones(idx.size, dtype=bool)
+        if self.structural:
+            protect[np.isin(idx, self.structural)] = False
+        if strat.uses_gradient and idx.size > kin.m:
+            H_all = kin.task_hessian(J6)
+            H = H_all[np.ix_(idx, np.arange(kin.m), idx)] if idx.size < n else H_all
+            grad = fault_tolerance_gradient(J, H)
+            ctx = StrategyContext(grad, dt, cfg.gain, cfg.softmin_beta, self.weights[idx], protect)
+            if isinstance(strat, PairwiseMaximin):
+                terms = strat.qp_terms_with_hessian(ctx, H)
+            else:
+                terms = strat.qp_terms(ctx)
+            ft = grad.measures
+        else:
+            ft = fault_tolerance(J)
+            terms = StrategyTerms(np.zeros(idx.size))
+
+        q = data.qpos[kin.qpos_ids[idx]]
+        lo, hi = kin.range[idx, 0], kin.range[idx, 1]
+        vmax = self.velocity_limits[idx]
+        g = cfg.limit_gain / dt
+        # mink ConfigurationLimit as box bounds, clipped to the speed limits; outside the
+        # range both bounds point back inside.
+        with np.errstate(invalid="ignore"):
+            lb = np.clip(g * (lo - q), -vmax, vmax)
+            ub = np.clip(g * (hi - q), -vmax, vmax)
+        lb = np.where(np.isfinite(lb), lb, -vmax)
+        ub = np.where(np.isfinite(ub), ub, vmax)
+
+        G_lim = h_lim = None
+        if self._floor is not None:
+            cons = self._floor.compute_qp_inequalities(types.SimpleNamespace(data=data), dt)  # type: ignore[attr-defined]
+            active = np.isfinite(cons.h)
+            if np.any(active):
+                G_lim = cons.G[active][:, kin.dof_ids[idx]]
+                h_lim = cons.h[active]
+
+        x: FloatArray | None = None
+        slack = False
+        if idx.size >= kin.m and ft.rank == kin.m:
+            prob = build_control_problem(J, v, lb, ub, terms, dt, G_lim, h_lim)
+            init = self._prev if (self._prev is not None and self._prev.size == prob.P.shape[0]) else None
+            x = solve_control_problem(prob, cfg.solver, init)
+            if x is not None:
+                res = np.linalg.norm(J @ x[: idx.size] - v)
+                if res > 1e-6 * (1.0 + np.linalg.norm(v)):
+                    x = None
+            if x is not None:
+                self._prev = x
+        if x is None:
+            slack = True
+            self.slack_solves += 1
+            self._prev = None
+            prob = build_slack_problem(J, v, lb, ub, cfg.slack_weight, cfg.damping, G_lim, h_lim)
+            x = solve_control_problem(prob, cfg.solver)
+            if x is None:
+                x = np.clip(np.zeros(idx.size), lb, ub)
+        qdot = np.zeros(n)
+        qdot[idx] = x[: idx.size]
+        r = np.full(n, np.nan)
+        r[idx] = ft.r
+        min_r = float(ft.r[protect].min()) if protect.any() and ft.redundancy > 0 else 0.0
+        return ControlOutput(qdot, slack, ft, r, pos_err, ori_err, min_r)
+
+
+def measure_value(strategy: Strategy, ft: FaultTolerance, weights: Sequence[float] | FloatArray) -> float:
+    """The strategy's scalar measure of ``ft`` (see :meth:`Strategy.measure`)."""
+    return strategy.measure(ft, np.asarray(weights, dtype=np.float64))

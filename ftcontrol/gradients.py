@@ -1,0 +1,108 @@
+"""Analytic gradients of the fault-tolerance measures with respect to the joint angles.
+
+Given the task Jacobian ``J`` (``m x n``) and its kinematic Hessian ``H`` (``n x m x n``,
+``H[k] = dJ/dq_k``, see :mod:`ftcontrol.kinematics`), with ``J^+`` the (rank-``p``
+truncated) pseudo-inverse and ``P = I - J^+ J`` the null-space projector:
+
+* ``s_i = r_i^2 = P_ii``:  ``ds_i/dq_k = -2 [J^+ H[k] P]_ii``;
+* ``w``:  ``dw/dq_k = w tr(J^+ H[k])`` (from ``d log w = tr(J^+ dJ)``);
+* ``r_i = ||N_i||``: ``dr_i/dq_k = u_i . dN_i/dq_k`` with ``dN/dq_k = -J^+ H[k] V2`` and
+  ``u_i = N_i / r_i`` (equal to ``ds_i/dq_k / (2 r_i)``); at ``r_i = 0`` (below
+  :data:`R_DIRECTION`), where ``r_i`` is not differentiable, ``u_i`` is the direction of
+  steepest increase, so ``dr_i`` is a subgradient that points away from the intolerant
+  configuration (``ds_i`` vanishes there and cannot);
+* ``w_i = r_i w``:  ``dw_i/dq_k = w dr_i/dq_k + r_i dw/dq_k``.
+
+The formulas hold wherever the rank of ``J`` is locally constant (everywhere for a
+full-row-rank ``J``). Units: per radian (per metre for slide joints).
+
+Array layout: ``ds[i, k] = d s_i / d q_k`` (row ``i`` is the gradient of measure ``i``).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .errors import DimensionError
+from .measures import DEFAULT_ATOL, DEFAULT_RTOL, FaultTolerance, _constrained_w, _rank_from_sv, as_jacobian
+
+__all__ = ["FaultToleranceGradient", "R_DIRECTION", "fault_tolerance_gradient"]
+
+FloatArray = NDArray[np.float64]
+
+R_DIRECTION: float = 1e-6
+"""At or below this ``r_i`` (where ``r_i = ||N_i||`` is not differentiable, like ``|x|`` at 0)
+``dr_i`` is the steepest-ascent subgradient: the largest rate of increase of ``||N_i||``."""
+
+
+class FaultToleranceGradient(NamedTuple):
+    """Measures and their joint-space gradients at one configuration.
+
+    Attributes:
+        measures: the :class:`~ftcontrol.measures.FaultTolerance` values.
+        pinv: ``(n, m)`` pseudo-inverse ``J^+`` (rank-truncated).
+        projector: ``(n, n)`` null-space projector ``P = I - J^+ J``.
+        ds: ``(n, n)``, ``ds[i, k] = d(r_i^2)/dq_k``.
+        dr: ``(n, n)``, ``dr[i, k] = d r_i/dq_k``.
+        dw: ``(n,)``, ``dw[k] = d w/dq_k``.
+        dw_reduced: ``(n, n)``, ``dw_reduced[i, k] = d w_i/dq_k``.
+    """
+
+    measures: FaultTolerance
+    pinv: FloatArray
+    projector: FloatArray
+    ds: FloatArray
+    dr: FloatArray
+    dw: FloatArray
+    dw_reduced: FloatArray
+
+
+def fault_tolerance_gradient(
+    J: ArrayLike, H: ArrayLike, *, rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL
+) -> FaultToleranceGradient:
+    """Measures of ``J`` and their analytic gradients from the kinematic Hessian ``H``.
+
+    Args:
+        J: ``(m, n)`` task Jacobian.
+        H: ``(n, m, n)`` kinematic Hessian, ``H[k] = dJ/dq_k``.
+
+    Raises:
+        DimensionError: if the shapes do not match.
+    """
+    A = as_jacobian(J)
+    m, n = A.shape
+    Hh = np.asarray(H, dtype=np.float64)
+    if Hh.shape != (n, m, n):
+        raise DimensionError(f"Hessian must have shape {(n, m, n)}, got {Hh.shape}", field="H")
+    U, s, Vt = np.linalg.svd(A, full_matrices=True)
+    p = _rank_from_sv(s, rtol, atol)
+    w = _constrained_w(s, p)
+    V2 = Vt[p:].T  # (n, n - p)
+    P = V2 @ V2.T
+    s2 = (V2 * V2).sum(axis=1)
+    r = np.sqrt(np.clip(s2, 0.0, 1.0))
+    pinv = (Vt[:p].T / s[:p]) @ U[:, :p].T  # (n, m)
+
+    JpH = pinv @ Hh  # (n_k, n, n): J^+ H[k]
+    ds = (-2.0 * (JpH * P).sum(axis=2)).T  # [J^+ H[k] P]_ii = sum_j (J^+ H[k])_ij P_ij (P symmetric)
+    dw = (w * JpH.reshape(n, n * n)[:, :: n + 1].sum(axis=1)) if p > 0 else np.zeros(n)
+    # dr_i = u_i . dN_i with dN/dq_k = -(J^+ H[k] V2) (the part of dV2 that rotates the
+    # basis inside the null space leaves every ||N_i|| unchanged) and u_i = N_i / r_i; where
+    # r_i <= R_DIRECTION the unit vector u_i is the steepest-ascent direction of ||N_i||
+    # (top right-singular vector of dN_i), a subgradient of r_i at a zero.
+    dr = np.zeros((n, n))
+    if V2.shape[1]:
+        D = -(JpH @ V2)  # (n_k, n, n - p)
+        u = np.zeros_like(V2)
+        big = r > R_DIRECTION
+        u[big] = V2[big] / r[big, None]
+        for i in np.flatnonzero(~big):
+            _, _, vt = np.linalg.svd(D[:, i, :], full_matrices=False)
+            u[i] = vt[0] if (V2[i] @ vt[0]) >= 0 else -vt[0]
+        dr = (D * u[None, :, :]).sum(axis=2).T
+    dwr = w * dr + r[:, None] * dw[None, :]
+    ft = FaultTolerance(s, p, w, V2, r, r * w)
+    return FaultToleranceGradient(ft, pinv, P, ds, dr, dw, dwr)

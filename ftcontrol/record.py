@@ -1,0 +1,123 @@
+"""The time series of one simulated run, as plain arrays (one row per control step).
+
+:class:`RunRecord` is what the simulation produces and what the logging
+(:mod:`ftcontrol.recording`), the summary and the comparison plots consume. All
+positions are in metres (world frame), angles in radians, times in seconds of simulated
+time; quaternions are MuJoCo order ``(w, x, y, z)``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["FailureEvent", "RunRecord"]
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class FailureEvent:
+    """A locked-joint failure.
+
+    Attributes:
+        joint: joint name.
+        index: joint index within the arm (0-based).
+        time: simulated time at which the brake engaged in the physics (s).
+        detected_time: time at which the controller learnt of it (``time + detection_delay``).
+        locked_angle: joint angle held by the brake (rad).
+        mode: failure mode (``"locked"``).
+        r_at_failure: ``r_i`` of the failed joint just before it locked (over the joints
+            working then); ``w_at_failure`` likewise ``w_i``.
+    """
+
+    joint: str
+    index: int
+    time: float
+    detected_time: float
+    locked_angle: float
+    mode: str = "locked"
+    r_at_failure: float = float("nan")
+    w_at_failure: float = float("nan")
+
+
+@dataclass
+class RunRecord:
+    """Per-control-step series of a run; arrays grow to ``T`` rows by :meth:`trim`.
+
+    Attributes:
+        joint_names: the arm's joints, length ``n``.
+        t: ``(T,)`` simulated time of each control step.
+        q: ``(T, n)`` measured joint angles.
+        qdot_cmd: ``(T, n)`` commanded joint velocities (rad/s).
+        ee_pos, target_pos: ``(T, 3)`` end-effector and target positions.
+        ee_quat, target_quat: ``(T, 4)`` orientations (w, x, y, z).
+        pos_err: ``(T,)`` position error norm (m); ``ori_err``: ``(T,)`` orientation error
+            angle (rad, NaN where the task has no orientation).
+        r: ``(T, n)`` relative manipulability of each joint over the joints the controller
+            believes are working (NaN for joints it knows are locked).
+        w: ``(T,)`` manipulability of the working joints' Jacobian.
+        w_reduced: ``(T, n)`` reduced manipulability ``r_i w``.
+        min_r: ``(T,)`` min over working joints of ``r_i``.
+        working: ``(T, n)`` bool, the controller's view of which joints work.
+        locked: ``(T, n)`` bool, which joints are braked in the physics.
+        slack: ``(T,)`` bool, whether the QP had to relax the task (infeasible).
+        at_limit: ``(T,)`` bool, whether some joint was within 1e-3 rad of a position limit.
+        failures: the failure events, in time order.
+    """
+
+    joint_names: tuple[str, ...]
+    t: FloatArray
+    q: FloatArray
+    qdot_cmd: FloatArray
+    ee_pos: FloatArray
+    ee_quat: FloatArray
+    target_pos: FloatArray
+    target_quat: FloatArray
+    pos_err: FloatArray
+    ori_err: FloatArray
+    r: FloatArray
+    w: FloatArray
+    w_reduced: FloatArray
+    min_r: FloatArray
+    working: NDArray[np.bool_]
+    locked: NDArray[np.bool_]
+    slack: NDArray[np.bool_]
+    at_limit: NDArray[np.bool_]
+    failures: list[FailureEvent] = field(default_factory=list)
+    size: int = 0
+
+    @classmethod
+    def allocate(cls, joint_names: tuple[str, ...], capacity: int) -> RunRecord:
+        """Preallocate arrays for ``capacity`` control steps (NaN / False filled)."""
+        n = len(joint_names)
+        nan = np.nan
+
+        def f(*shape: int) -> FloatArray:
+            return np.full((capacity, *shape), nan)
+
+        def b(*shape: int) -> NDArray[np.bool_]:
+            return np.zeros((capacity, *shape), dtype=bool)
+
+        return cls(
+            joint_names, f(), f(n), f(n), f(3), f(4), f(3), f(4), f(), f(), f(n), f(), f(n), f(), b(n), b(n), b(), b()
+        )
+
+    @property
+    def n(self) -> int:
+        """Number of arm joints."""
+        return len(self.joint_names)
+
+    def trim(self) -> RunRecord:
+        """A copy holding only the first :attr:`size` rows."""
+        k = self.size
+        arrays = {
+            name: getattr(self, name)[:k].copy()
+            for name in (
+                "t q qdot_cmd ee_pos ee_quat target_pos target_quat pos_err ori_err r w w_reduced "
+                "min_r working locked slack at_limit"
+            ).split()
+        }
+        return RunRecord(self.joint_names, failures=list(self.failures), size=k, **arrays)

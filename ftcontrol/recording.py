@@ -1,0 +1,660 @@
+"""Write one simulated run as a Rerun recording (``.rrd``) and read series back from it.
+
+:func:`write_recording` turns a :class:`~ftcontrol.record.RunRecord` into a Rerun 0.41
+recording on a single timeline ``sim_time`` (a duration, seconds of simulated time):
+
+* the arm's geometry, logged once with :mod:`rerun_loader_mjcf` (meshes, primitives and
+  textured planes of the MJCF model, each attached to its body's frame), and the pose of
+  every body at every control step, computed by replaying ``mujoco.mj_kinematics`` on
+  ``record.q`` (other coordinates at ``model.qpos0``) and sent in bulk;
+* the target path (static), the end-effector trace growing over time, the current
+  end-effector and target points, and a red marker on each failed joint from its failure on;
+* the time series of the run (joint angles, the measures ``r_i``, ``w``, ``min r``, the
+  tracking errors and the controller's slack flag), each sent with one ``send_columns``;
+* the failure events (and an "incomplete" marker for an interrupted run) as text logs;
+* a blueprint that opens on the 3D view beside the plots.
+
+Every time-varying entity is sent column-wise (``rr.send_columns``), so writing a 20 s run
+at 100 Hz of a 7-DOF arm takes a small fraction of a second. Each call uses its own
+:class:`rerun.RecordingStream` (never the global one), so several recordings can be written
+from one process or from worker processes.
+
+The entity paths are listed in :data:`ENTITY_PATHS`. :func:`read_series`,
+:func:`read_text_log` and :func:`read_text_log_entries` read a written file back with the
+Rerun SDK's chunk reader (:class:`rerun.chunk.RrdReader`).
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+import subprocess
+import sys
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+from numpy.typing import NDArray
+from rerun.chunk import RrdReader
+from rerun_loader_mjcf import MJCFLogger
+
+from .kinematics import ArmKinematics
+from .record import RunRecord
+
+__all__ = [
+    "APPLICATION_ID",
+    "ENTITY_PATHS",
+    "TIMELINE",
+    "TextLogEntry",
+    "make_blueprint",
+    "read_series",
+    "read_text_log",
+    "read_text_log_entries",
+    "write_recording",
+]
+
+FloatArray = NDArray[np.float64]
+
+APPLICATION_ID = "ftcontrol"
+"""Rerun application id of every recording written here."""
+
+TIMELINE = "sim_time"
+"""Name of the (duration) timeline holding simulated time in seconds."""
+
+ARM_ROOT = "world/arm"
+"""Entity root under which :mod:`rerun_loader_mjcf` logs the model."""
+
+ENTITY_PATHS: dict[str, str] = {
+    "world": "3D space of the scene, world frame of the MuJoCo model (right-handed, Z up, metres); static view coordinates.",
+    f"{ARM_ROOT}/visual_geometries/<body>/<geom>": (
+        "static geometry of each visual geom of the model (Mesh3D for meshes, boxes and textured planes; "
+        "Capsules3D / Cylinders3D / Ellipsoids3D for the other primitives), attached to its body's frame, "
+        "logged by rerun-loader-mjcf"
+    ),
+    f"{ARM_ROOT}/bodies/<body>": (
+        "Transform3D of each body in the world frame over sim_time (replayed mj_kinematics of record.q, "
+        "other coordinates at qpos0); static for bodies the arm does not move"
+    ),
+    "world/target_path": "static LineStrips3D: the target path (the given path points, else record.target_pos)",
+    "world/traced_path/seg<k>": (
+        "LineStrips3D over sim_time: the end-effector trace up to the current time, split into consecutive "
+        "segments seg0000, seg0001, ... (each grows during its time window and then stays), so the trace "
+        "grows with the time cursor without re-sending the whole path at every step"
+    ),
+    "world/ee": "Points3D over sim_time: the end-effector site position (record.ee_pos)",
+    "world/target": "Points3D over sim_time: the target position (record.target_pos)",
+    "world/failures/<joint>": (
+        "Points3D over sim_time: a red sphere at the anchor (xanchor) of each failed joint, from the time its "
+        "brake engaged on"
+    ),
+    "joints/q/<joint>": "Scalars over sim_time: measured joint angle of each arm joint (rad)",
+    "measures/r/<joint>": (
+        "Scalars over sim_time: relative manipulability r_i of each joint over the joints the controller "
+        "believes work (NaN once the joint is known to be locked)"
+    ),
+    "measures/w": "Scalars over sim_time: manipulability w of the working joints' Jacobian",
+    "measures/min_r": "Scalars over sim_time: min over the working joints of r_i",
+    "tracking/position_error": "Scalars over sim_time: end-effector position error norm (m)",
+    "tracking/orientation_error": (
+        "Scalars over sim_time: orientation error angle (rad); absent when the task has no orientation "
+        "(all NaN)"
+    ),
+    "controller/slack": "Scalars over sim_time: 1 where the QP had to relax the task (infeasible step), else 0",
+    "events": (
+        "TextLog over sim_time: one WARN entry per failure (and one per detection when it is later), and an "
+        "ERROR 'run interrupted: recording incomplete' at the last time of an incomplete run"
+    ),
+}
+"""Every entity path written by :func:`write_recording`, with what it holds."""
+
+# A qualitative palette (Tableau 10) for per-joint series, as RGB.
+_PALETTE: tuple[tuple[int, int, int], ...] = (
+    (31, 119, 180),
+    (255, 127, 14),
+    (44, 160, 44),
+    (214, 39, 40),
+    (148, 103, 189),
+    (140, 86, 75),
+    (227, 119, 194),
+    (127, 127, 127),
+    (188, 189, 34),
+    (23, 190, 207),
+)
+
+_EE_COLOR = (255, 210, 0)
+_TARGET_COLOR = (0, 200, 255)
+_TARGET_PATH_COLOR = (120, 200, 255)
+_TRACE_COLOR = (255, 170, 0)
+_FAILURE_COLOR = (230, 20, 20)
+
+INCOMPLETE_MESSAGE = "run interrupted: recording incomplete"
+"""Text of the ERROR entry written at the last time of an incomplete run."""
+
+
+def _joint_color(i: int) -> tuple[int, int, int]:
+    return _PALETTE[i % len(_PALETTE)]
+
+
+class _ArmGeometryLogger(MJCFLogger):
+    """:class:`rerun_loader_mjcf.MJCFLogger` that logs only the geometry.
+
+    Body poses are sent column-wise by :func:`write_recording`, so the single initial pose
+    that ``log_model`` would log is skipped; planes without a texture (which the loader
+    skips with a warning) are drawn as a flat quad in the geom's colour; geom types the
+    loader cannot draw (height fields, SDFs) are left out with a warning instead of failing.
+    """
+
+    def log_data(self, data: mujoco.MjData, recording: rr.RecordingStream | None = None) -> None:
+        """Do nothing: body transforms are sent in bulk by :func:`write_recording`."""
+
+    def _log_primitive_geom(
+        self,
+        entity_path: str,
+        geom: Any,
+        rgba: Any,
+        recording: rr.RecordingStream | None,
+    ) -> None:
+        try:
+            super()._log_primitive_geom(entity_path, geom, rgba, recording)
+        except NotImplementedError as exc:  # e.g. height fields: leave the geom out
+            warnings.warn(f"recording: geom not drawn: {exc}", stacklevel=2)
+
+    def _log_plane_geom(
+        self,
+        entity_path: str,
+        geom: Any,
+        mat_id: int,
+        tex_id: int,
+        recording: rr.RecordingStream,
+    ) -> None:
+        if tex_id != -1:
+            super()._log_plane_geom(entity_path, geom, mat_id, tex_id, recording)
+            return
+        extent = max(float(self.model.stat.extent), 1.0)
+        hx = float(geom.size[0]) if geom.size[0] > 0 else extent
+        hy = float(geom.size[1]) if geom.size[1] > 0 else extent
+        rgba = self.model.mat_rgba[mat_id] if mat_id != -1 else geom.rgba
+        color = (np.asarray(rgba, dtype=np.float64) * 255).astype(np.uint8)
+        rr.log(
+            entity_path,
+            rr.Mesh3D(
+                vertex_positions=[[-hx, -hy, 0.0], [hx, -hy, 0.0], [hx, hy, 0.0], [-hx, hy, 0.0]],
+                triangle_indices=[[0, 1, 2], [0, 2, 3]],
+                vertex_normals=[[0.0, 0.0, 1.0]] * 4,
+                vertex_colors=np.tile(color, (4, 1)),
+            ),
+            static=True,
+            recording=recording,
+        )
+
+
+@dataclass(frozen=True)
+class _Replay:
+    """Body poses and arm joint anchors at the rows of a run where ``q`` is finite."""
+
+    rows: NDArray[np.int64]  # indices into record.t
+    xpos: FloatArray  # (k, nbody, 3)
+    xquat_xyzw: FloatArray  # (k, nbody, 4)
+    xanchor: FloatArray  # (k, n, 3)
+
+
+def _replay_kinematics(model: mujoco.MjModel, kinematics: ArmKinematics, q: FloatArray) -> _Replay:
+    """Forward kinematics of every finite row of ``q`` (other coordinates at ``qpos0``)."""
+    rows = np.flatnonzero(np.all(np.isfinite(q), axis=1)).astype(np.int64)
+    k, nbody, n = rows.size, model.nbody, kinematics.n
+    xpos = np.empty((k, nbody, 3))
+    xquat = np.empty((k, nbody, 4))
+    xanchor = np.empty((k, n, 3))
+    data = mujoco.MjData(model)
+    data.qpos[:] = model.qpos0
+    qpos_ids = kinematics.qpos_ids
+    joint_ids = kinematics.joint_ids
+    for out, row in enumerate(rows):
+        data.qpos[qpos_ids] = q[row]
+        mujoco.mj_kinematics(model, data)
+        xpos[out] = data.xpos
+        xquat[out] = data.xquat
+        xanchor[out] = data.xanchor[joint_ids]
+    return _Replay(rows, xpos, xquat[:, :, [1, 2, 3, 0]], xanchor)
+
+
+def _time_column(times: FloatArray) -> rr.TimeColumn:
+    return rr.TimeColumn(TIMELINE, duration=np.asarray(times, dtype=np.float64))
+
+
+def _body_name(model: mujoco.MjModel, body_id: int) -> str:
+    # Same naming as rerun_loader_mjcf (name, else body_<id>).
+    name = model.body(body_id).name
+    return name if name else f"body_{body_id}"
+
+
+def _send_scalars(
+    rec: rr.RecordingStream,
+    entity: str,
+    times: FloatArray,
+    values: FloatArray,
+    *,
+    name: str,
+    color: tuple[int, int, int],
+    step: bool = False,
+) -> None:
+    """One scalar series: static SeriesLines style and all values in one ``send_columns``."""
+    rec.log(
+        entity,
+        rr.SeriesLines(
+            names=name,
+            colors=[color],
+            widths=1.5,
+            interpolation_mode=rr.components.InterpolationMode.StepAfter if step else None,
+        ),
+        static=True,
+    )
+    rec.send_columns(
+        entity,
+        indexes=[_time_column(times)],
+        columns=rr.Scalars.columns(scalars=np.asarray(values, dtype=np.float64)),
+    )
+
+
+def make_blueprint(*, has_orientation: bool = True) -> rrb.Blueprint:
+    """The layout a recording opens on: the 3D view of ``world`` beside the plots.
+
+    Right column, top to bottom: ``r_i`` per joint, ``w`` and ``min r``, the tracking errors
+    (and the slack flag in a tab), the joint angles, and the event log. The time panel is on
+    the ``sim_time`` timeline.
+
+    Args:
+        has_orientation: include ``tracking/orientation_error`` in the tracking view.
+    """
+    tracking_contents = ["/tracking/position_error"]
+    if has_orientation:
+        tracking_contents.append("/tracking/orientation_error")
+    plots = rrb.Vertical(
+        rrb.TimeSeriesView(origin="/measures/r", name="relative manipulability r_i"),
+        rrb.TimeSeriesView(origin="/measures", contents=["/measures/w", "/measures/min_r"], name="w and min r"),
+        rrb.Tabs(
+            rrb.TimeSeriesView(origin="/tracking", contents=tracking_contents, name="tracking error"),
+            rrb.TimeSeriesView(origin="/controller", name="QP slack (infeasible)"),
+        ),
+        rrb.TimeSeriesView(origin="/joints/q", name="joint angles q (rad)"),
+        rrb.TextLogView(origin="/events", name="events"),
+        row_shares=[2, 2, 2, 2, 1.5],
+    )
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Spatial3DView(origin="/world", name="arm"),
+            plots,
+            column_shares=[3, 2],
+        ),
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
+        rrb.TimePanel(timeline=TIMELINE),
+        collapse_panels=False,
+    )
+
+
+def _rerun_executable() -> str:
+    """The ``rerun`` CLI next to the running interpreter, else the one on ``PATH``."""
+    local = Path(sys.executable).parent / "rerun"
+    if local.is_file():
+        return str(local)
+    found = shutil.which("rerun")
+    if found is None:
+        raise FileNotFoundError("the rerun viewer executable was not found (install rerun-sdk)")
+    return found
+
+
+def write_recording(
+    path: Path,
+    *,
+    model: mujoco.MjModel,
+    model_path: Path,
+    kinematics: ArmKinematics,
+    record: RunRecord,
+    recording_name: str,
+    target_path_points: np.ndarray | None = None,
+    complete: bool = True,
+    spawn: bool = False,
+    geometry: bool = True,
+) -> Path:
+    """Write one run as a Rerun recording file.
+
+    Args:
+        path: output ``.rrd`` file (its directory is created).
+        model: the compiled model the run was simulated on.
+        model_path: the MJCF file it was compiled from (recorded as a property).
+        kinematics: the arm (joint ids, qpos ids) the record's columns refer to.
+        record: the run's series (trimmed: ``record.t`` has one entry per control step).
+        recording_name: name shown for the recording in the viewer.
+        target_path_points: ``(K, 3)`` points of the target path drawn statically; ``None``
+            means ``record.target_pos``.
+        complete: ``False`` for an interrupted run: an ERROR entry
+            :data:`INCOMPLETE_MESSAGE` is logged at the last time.
+        spawn: also open the written file in the Rerun viewer (a detached ``rerun PATH``
+            process; this call does not wait for it).
+        geometry: log the arm's geometry and body poses (``False`` leaves the arm out, e.g.
+            to compare screenshots with and without it).
+
+    Returns:
+        ``path``.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    t = np.asarray(record.t, dtype=np.float64).reshape(-1)
+    T = t.size
+    names = tuple(record.joint_names)
+    n = len(names)
+    if np.asarray(record.q).shape != (T, n):
+        raise ValueError(f"record.q has shape {np.shape(record.q)}, expected ({T}, {n}) (trim the record first)")
+    if tuple(kinematics.joint_names) != names:
+        raise ValueError(f"record joints {names} do not match the arm's joints {kinematics.joint_names}")
+    t0 = float(t[0]) if T else 0.0
+
+    rec = rr.RecordingStream(APPLICATION_ID)
+    rec.set_log_tick_enabled(False)
+    rec.set_log_time_enabled(False)
+    rec.save(path)
+    try:
+        rec.send_recording_name(recording_name)
+        rec.send_property(
+            "ftcontrol",
+            rr.AnyValues(
+                model_path=str(model_path),
+                site=kinematics.site_name,
+                task=str(kinematics.task),
+                joints=",".join(names),
+                control_steps=T,
+                complete=bool(complete),
+            ),
+        )
+        rec.send_blueprint(
+            make_blueprint(has_orientation=bool(np.any(np.isfinite(record.ori_err)))),
+            make_active=True,
+            make_default=True,
+        )
+        rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+
+        reach = float(kinematics.reach)
+        marker_radius = max(0.01, 0.012 * reach)
+        failure_radius = max(0.08, 0.035 * reach)
+
+        # ---- geometry and body poses
+        replay = _replay_kinematics(model, kinematics, np.asarray(record.q, dtype=np.float64))
+        if geometry:
+            logger = _ArmGeometryLogger(model, entity_path_prefix=ARM_ROOT)
+            # The loader logs primitive geoms (capsules, spheres, cylinders) as temporal
+            # data at the current time: put them at the start of the run.
+            rec.set_time(TIMELINE, duration=min(t0, 0.0))
+            logger.log_model(recording=rec)
+            rec.reset_time()
+            body_times = t[replay.rows]
+            for b in range(model.nbody):
+                entity = logger.paths.body_path(_body_name(model, b))
+                pos, quat = replay.xpos[:, b], replay.xquat_xyzw[:, b]
+                if pos.shape[0] == 0:
+                    continue
+                moves = not (np.allclose(pos, pos[0], atol=1e-12) and np.allclose(quat, quat[0], atol=1e-12))
+                if moves:
+                    rec.send_columns(
+                        entity,
+                        indexes=[_time_column(body_times)],
+                        columns=rr.Transform3D.columns(translation=pos, quaternion=quat),
+                    )
+                else:
+                    rec.log(entity, rr.Transform3D(translation=pos[0], quaternion=quat[0]), static=True)
+
+        # ---- paths and points
+        target_pos = np.asarray(record.target_pos, dtype=np.float64)
+        path_pts = target_pos if target_path_points is None else np.asarray(target_path_points, dtype=np.float64)
+        path_pts = path_pts.reshape(-1, 3)
+        path_pts = path_pts[np.all(np.isfinite(path_pts), axis=1)]
+        if path_pts.shape[0] >= 2:
+            rec.log(
+                "world/target_path",
+                rr.LineStrips3D([path_pts], colors=[_TARGET_PATH_COLOR], radii=rr.Radius.ui_points(1.5)),
+                static=True,
+            )
+        elif path_pts.shape[0] == 1:
+            rec.log(
+                "world/target_path", rr.Points3D(path_pts, colors=[_TARGET_PATH_COLOR], radii=marker_radius), static=True
+            )
+
+        ee = np.asarray(record.ee_pos, dtype=np.float64)
+        ee_rows = np.flatnonzero(np.all(np.isfinite(ee), axis=1))
+        if ee_rows.size:
+            rec.log("world/ee", rr.Points3D.from_fields(colors=[_EE_COLOR], radii=marker_radius), static=True)
+            rec.send_columns(
+                "world/ee", indexes=[_time_column(t[ee_rows])], columns=rr.Points3D.columns(positions=ee[ee_rows])
+            )
+            _send_trace(rec, t[ee_rows], ee[ee_rows])
+        tg_rows = np.flatnonzero(np.all(np.isfinite(target_pos), axis=1))
+        if tg_rows.size:
+            rec.log(
+                "world/target", rr.Points3D.from_fields(colors=[_TARGET_COLOR], radii=marker_radius * 0.8), static=True
+            )
+            rec.send_columns(
+                "world/target",
+                indexes=[_time_column(t[tg_rows])],
+                columns=rr.Points3D.columns(positions=target_pos[tg_rows]),
+            )
+
+        # ---- failures: markers on the arm and text logs
+        ev_times: list[float] = []
+        ev_texts: list[str] = []
+        ev_levels: list[str] = []
+        for ev in record.failures:
+            r_txt = f"{ev.r_at_failure:.2f}" if math.isfinite(ev.r_at_failure) else "n/a"
+            ev_times.append(float(ev.time))
+            ev_texts.append(
+                f"joint {ev.joint} {ev.mode} at t={ev.time:.2f} s, angle {ev.locked_angle:.2f} rad, "
+                f"r={r_txt} before failure"
+            )
+            ev_levels.append("WARN")
+            if not math.isclose(ev.detected_time, ev.time, rel_tol=0.0, abs_tol=1e-9):
+                ev_times.append(float(ev.detected_time))
+                ev_texts.append(
+                    f"controller detected the failure of joint {ev.joint} at t={ev.detected_time:.2f} s "
+                    f"(delay {ev.detected_time - ev.time:.3f} s)"
+                )
+                ev_levels.append("WARN")
+            sel = replay.rows[t[replay.rows] >= ev.time - 1e-9]
+            if 0 <= ev.index < n and sel.size:
+                anchor = replay.xanchor[np.searchsorted(replay.rows, sel), ev.index]
+                entity = f"world/failures/{ev.joint}"
+                rec.log(
+                    entity,
+                    rr.Points3D.from_fields(
+                        colors=[_FAILURE_COLOR],
+                        radii=failure_radius,
+                        labels=[f"{ev.joint} {ev.mode}"],
+                        show_labels=True,
+                    ),
+                    static=True,
+                )
+                rec.send_columns(entity, indexes=[_time_column(t[sel])], columns=rr.Points3D.columns(positions=anchor))
+        if not complete:
+            ev_times.append(float(t[-1]) if T else 0.0)
+            ev_texts.append(INCOMPLETE_MESSAGE)
+            ev_levels.append("ERROR")
+        if ev_times:
+            order = np.argsort(np.asarray(ev_times), kind="stable")
+            rec.send_columns(
+                "events",
+                indexes=[_time_column(np.asarray(ev_times)[order])],
+                columns=rr.TextLog.columns(
+                    text=[ev_texts[i] for i in order], level=[ev_levels[i] for i in order]
+                ),
+            )
+
+        # ---- time series
+        if T:
+            q = np.asarray(record.q, dtype=np.float64)
+            r = np.asarray(record.r, dtype=np.float64)
+            for i, name in enumerate(names):
+                _send_scalars(rec, f"joints/q/{name}", t, q[:, i], name=name, color=_joint_color(i))
+                _send_scalars(rec, f"measures/r/{name}", t, r[:, i], name=f"r {name}", color=_joint_color(i))
+            _send_scalars(rec, "measures/w", t, np.asarray(record.w, dtype=np.float64), name="w", color=(31, 119, 180))
+            _send_scalars(
+                rec, "measures/min_r", t, np.asarray(record.min_r, dtype=np.float64), name="min r", color=(214, 39, 40)
+            )
+            _send_scalars(
+                rec,
+                "tracking/position_error",
+                t,
+                np.asarray(record.pos_err, dtype=np.float64),
+                name="position error (m)",
+                color=(44, 160, 44),
+            )
+            ori = np.asarray(record.ori_err, dtype=np.float64)
+            if np.any(np.isfinite(ori)):
+                _send_scalars(
+                    rec, "tracking/orientation_error", t, ori, name="orientation error (rad)", color=(148, 103, 189)
+                )
+            _send_scalars(
+                rec,
+                "controller/slack",
+                t,
+                np.asarray(record.slack, dtype=np.float64),
+                name="slack (task relaxed)",
+                color=(255, 127, 14),
+                step=True,
+            )
+        rec.flush()
+    finally:
+        rec.disconnect()
+    if spawn:
+        subprocess.Popen(
+            [_rerun_executable(), str(path)],
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            start_new_session=True,
+        )
+    return path
+
+
+def _send_trace(rec: rr.RecordingStream, times: FloatArray, pts: FloatArray) -> None:
+    """The end-effector trace as a line strip growing with time, in segments.
+
+    Segment ``k`` covers points ``[k B, (k + 1) B]``; at each of its times it holds the
+    points from its start up to that time, and after its window it keeps its last (full)
+    value. The data sent is ``O(T B)`` instead of ``O(T^2)`` for one strip re-sent at every
+    step, with ``B ~ sqrt(T)``.
+    """
+    T = times.size
+    if T == 0:
+        return
+    B = max(16, int(math.ceil(math.sqrt(T))))
+    pts32 = pts.astype(np.float32)
+    n_seg = max(1, int(math.ceil((T - 1) / B)))
+    for k in range(n_seg):
+        start = k * B
+        stop = min((k + 1) * B, T - 1)
+        ends = np.arange(start + (1 if k > 0 else 0), stop + 1)
+        strips = [pts32[start : e + 1] for e in ends]
+        entity = f"world/traced_path/seg{k:04d}"
+        rec.log(
+            entity, rr.LineStrips3D.from_fields(colors=[_TRACE_COLOR], radii=rr.Radius.ui_points(2.0)), static=True
+        )
+        rec.send_columns(entity, indexes=[_time_column(times[ends])], columns=rr.LineStrips3D.columns(strips=strips))
+
+
+# ---------------------------------------------------------------------------- reading back
+
+
+@dataclass(frozen=True)
+class TextLogEntry:
+    """One text log entry read back from a recording.
+
+    Attributes:
+        time: ``sim_time`` of the entry (s).
+        level: log level (``"WARN"``, ``"ERROR"``, ...).
+        text: the message.
+        entity: entity path it was logged at (without the leading ``/``).
+    """
+
+    time: float
+    level: str
+    text: str
+    entity: str
+
+
+def _entity_filter(entity: str) -> str:
+    return "/" + entity.strip("/")
+
+
+def _duration_seconds(values: Any) -> FloatArray:
+    """Seconds of an Arrow ``duration[ns]`` column."""
+    import pyarrow as pa
+
+    arr = values.cast(pa.int64()) if hasattr(values, "cast") else pa.array(values).cast(pa.int64())
+    return np.asarray(arr.to_numpy(zero_copy_only=False), dtype=np.float64) * 1e-9
+
+
+def read_series(path: Path, entity: str) -> tuple[np.ndarray, np.ndarray]:
+    """Read back a scalar series written by :func:`write_recording`.
+
+    Args:
+        path: the ``.rrd`` file.
+        entity: entity path, e.g. ``"measures/w"`` or ``"joints/q/j1"``.
+
+    Returns:
+        ``(times, values)``: ``sim_time`` in seconds and the scalar values (float64, NaN
+        preserved), sorted by time.
+
+    Raises:
+        KeyError: the file holds no scalars at ``entity`` on ``sim_time``.
+    """
+    times: list[FloatArray] = []
+    values: list[FloatArray] = []
+    stream = RrdReader(Path(path)).stream().filter(content=_entity_filter(entity), is_static=False)
+    for chunk in stream:
+        batch = chunk.to_record_batch()
+        schema_names = batch.schema.names
+        if TIMELINE not in schema_names or "Scalars:scalars" not in schema_names:
+            continue
+        col = batch.column("Scalars:scalars")
+        valid = np.asarray(col.is_valid().to_numpy(zero_copy_only=False), dtype=bool)
+        flat = col.flatten().to_numpy(zero_copy_only=False)
+        lengths = np.asarray(col.value_lengths().fill_null(0).to_numpy(zero_copy_only=False))
+        if not np.all(lengths[valid] == 1):
+            raise ValueError(f"{entity}: expected one scalar per row")
+        tt = _duration_seconds(batch.column(TIMELINE))
+        times.append(tt[valid])
+        values.append(np.asarray(flat, dtype=np.float64))
+    if not times:
+        raise KeyError(f"no scalar series at {entity!r} on timeline {TIMELINE!r} in {path}")
+    t_all = np.concatenate(times)
+    v_all = np.concatenate(values)
+    order = np.argsort(t_all, kind="stable")
+    return t_all[order], v_all[order]
+
+
+def read_text_log_entries(path: Path, entity: str = "events") -> list[TextLogEntry]:
+    """All text log entries at ``entity`` (default ``events``, ``"**"`` for any), by time."""
+    content = "/**" if entity == "**" else _entity_filter(entity)
+    out: list[TextLogEntry] = []
+    for chunk in RrdReader(Path(path)).stream().filter(content=content):
+        batch = chunk.to_record_batch()
+        if "TextLog:text" not in batch.schema.names:
+            continue
+        texts = batch.column("TextLog:text").to_pylist()
+        levels = batch.column("TextLog:level").to_pylist() if "TextLog:level" in batch.schema.names else [None] * len(texts)
+        tt = _duration_seconds(batch.column(TIMELINE)) if TIMELINE in batch.schema.names else np.full(len(texts), np.nan)
+        for time, text, level in zip(tt, texts, levels):
+            if not text:
+                continue
+            lvl = level[0] if level else "INFO"
+            out.append(TextLogEntry(float(time), str(lvl), str(text[0]), chunk.entity_path.lstrip("/")))
+    out.sort(key=lambda e: (e.time, e.text))
+    return out
+
+
+def read_text_log(path: Path) -> list[str]:
+    """The messages of the ``events`` text log, in time order."""
+    return [e.text for e in read_text_log_entries(path)]

@@ -1,0 +1,341 @@
+"""Scenario files: TOML, validated with pydantic; errors name the file and the field.
+
+A scenario says which arm, which task, which path, which controller and which failures::
+
+    name = "iiwa-pose-circle"          # optional (default: the file's stem)
+    description = "..."                # optional
+    seed = 0                           # seeds the start-pose noise (campaigns)
+
+    [model]
+    path = "../models/kuka_iiwa14.xml" # relative to this file
+    site = "ee"
+    task = "pose"                      # pose | position | planar-xy | "x,y,rz" | [0, 1, 5]
+    # scale = 1.3                      # L in metres (default: the arm's reach)
+
+    [path]
+    type = "circle"                    # hold | line | circle | figure-eight | waypoints
+    duration = 8.0                     # s; more keys per type (see ftcontrol.paths)
+    radius = 0.12
+    normal = [0, 0, 1]
+    tolerance = 0.005                  # m, decides task_completed (default 5 mm)
+    orientation_tolerance = 0.05       # rad (default)
+    settle = 0.5                       # s simulated after the path ends (default)
+
+    [controller]
+    strategy = "relative-maximin"      # see ftcontrol.controller.STRATEGIES
+    rate = 100.0                       # Hz
+    solver = "daqp"                    # daqp | osqp
+    # gain, position_gain, orientation_gain, softmin_beta, weights, limit_gain,
+    # slack_weight, damping, floor_avoidance, floor_margin, velocity_limits
+
+    [initial]
+    mode = "keyframe"                  # q | keyframe | optimize
+    key = "home"                       # keyframe name (default: the model's first)
+    # q = [0, 0.5, ...]                # with mode = "q" (or mode omitted)
+    # optimize_from = "keyframe"       # start of the self-motion for mode = "optimize"
+    # optimize_time = 3.0              # s of self-motion
+    # noise = 0.0                      # rad, std of a seeded perturbation of the start q
+
+    [[failures]]
+    joint = "j4"
+    time = 3.0                         # s, within [0, duration + settle)
+    mode = "locked"
+    detection_delay = 0.0              # s
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from pathlib import Path
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from .controller import STRATEGIES, ControllerConfig
+from .errors import ScenarioError
+
+__all__ = ["Scenario", "load_scenario", "default_scenario_path", "SCENARIO_DIR"]
+
+SCENARIO_DIR = Path(__file__).resolve().parent.parent / "scenarios"
+
+
+def _finite(v: Any, info: Any) -> Any:
+    vals = v if isinstance(v, (list, tuple)) else [v]
+    for x in vals:
+        if isinstance(x, float) and not math.isfinite(x):
+            raise ValueError("must be a finite number (got NaN or infinity)")
+    return v
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class ModelSection(_Strict):
+    """``[model]``: the arm."""
+
+    path: str
+    site: str = "ee"
+    task: str | list[int | str] = "pose"
+    scale: float | None = Field(default=None, gt=0)
+    joints: list[str] | None = None
+
+    _fin = field_validator("scale")(_finite)
+
+
+class ControllerSection(_Strict):
+    """``[controller]``: see :class:`ftcontrol.controller.ControllerConfig` for meanings."""
+
+    strategy: str = "relative-maximin"
+    rate: float = Field(default=100.0, gt=0)
+    solver: str = "daqp"
+    gain: float = Field(default=5.0, ge=0)
+    position_gain: float = Field(default=20.0, ge=0)
+    orientation_gain: float = Field(default=20.0, ge=0)
+    softmin_beta: float = Field(default=20.0, gt=0)
+    weights: list[float] | None = None
+    limit_gain: float = Field(default=0.5, gt=0, le=1)
+    slack_weight: float = Field(default=1e4, gt=0)
+    damping: float = Field(default=1e-3, ge=0)
+    floor_avoidance: bool = True
+    floor_margin: float = Field(default=0.01, ge=0)
+    velocity_limits: list[float] | float | None = None
+
+    _fin = field_validator(
+        "rate", "gain", "position_gain", "orientation_gain", "softmin_beta", "weights", "limit_gain",
+        "slack_weight", "damping", "floor_margin", "velocity_limits",
+    )(_finite)
+
+    @field_validator("strategy")
+    @classmethod
+    def _strategy(cls, v: str) -> str:
+        if v not in STRATEGIES:
+            raise ValueError(f"unknown strategy {v!r}; valid: {', '.join(STRATEGIES)}")
+        return v
+
+    @field_validator("solver")
+    @classmethod
+    def _solver(cls, v: str) -> str:
+        if v not in ("daqp", "osqp"):
+            raise ValueError(f"unknown solver {v!r}; valid: daqp, osqp")
+        return v
+
+    @field_validator("weights")
+    @classmethod
+    def _weights(cls, v: list[float] | None) -> list[float] | None:
+        if v is not None and any(a < 0 for a in v):
+            raise ValueError(f"weights must be >= 0, got {v}")
+        return v
+
+    @field_validator("velocity_limits")
+    @classmethod
+    def _vlim(cls, v: list[float] | float | None) -> list[float] | float | None:
+        vals = v if isinstance(v, list) else ([] if v is None else [v])
+        if any(a <= 0 for a in vals):
+            raise ValueError(f"velocity limits must be > 0 rad/s, got {v}")
+        return v
+
+    def config(self, strategy: str | None = None) -> ControllerConfig:
+        """The :class:`ControllerConfig` (optionally with another strategy)."""
+        return ControllerConfig(
+            strategy=strategy or self.strategy,
+            rate=self.rate,
+            solver=self.solver,
+            position_gain=self.position_gain,
+            orientation_gain=self.orientation_gain,
+            gain=self.gain,
+            softmin_beta=self.softmin_beta,
+            weights=None if self.weights is None else tuple(self.weights),
+            limit_gain=self.limit_gain,
+            slack_weight=self.slack_weight,
+            damping=self.damping,
+            floor_avoidance=self.floor_avoidance,
+            floor_margin=self.floor_margin,
+        )
+
+
+class InitialSection(_Strict):
+    """``[initial]``: the start configuration."""
+
+    mode: Literal["q", "keyframe", "optimize"] | None = None
+    q: list[float] | None = None
+    key: str | None = None
+    optimize_from: Literal["q", "keyframe"] | None = None
+    optimize_time: float = Field(default=3.0, gt=0)
+    noise: float = Field(default=0.0, ge=0)
+
+    _fin = field_validator("q", "optimize_time", "noise")(_finite)
+
+    @model_validator(mode="after")
+    def _check(self) -> InitialSection:
+        mode = self.resolved_mode
+        if mode == "q" and self.q is None:
+            raise ValueError("mode 'q' needs q = [...]")
+        if self.optimize_from == "q" and self.q is None:
+            raise ValueError("optimize_from = 'q' needs q = [...]")
+        return self
+
+    @property
+    def resolved_mode(self) -> str:
+        """``mode``, defaulting to ``q`` when ``q`` is given, else ``keyframe``."""
+        if self.mode is not None:
+            return self.mode
+        return "q" if self.q is not None else "keyframe"
+
+
+class FailureSection(_Strict):
+    """One ``[[failures]]`` entry: a joint that locks at ``time``."""
+
+    joint: str
+    time: float = Field(ge=0)
+    mode: Literal["locked"] = "locked"
+    detection_delay: float = Field(default=0.0, ge=0)
+
+    _fin = field_validator("time", "detection_delay")(_finite)
+
+
+class Scenario(_Strict):
+    """A validated scenario. ``source`` is the file it came from; ``model.path`` is
+    resolved relative to it by :attr:`model_path`."""
+
+    name: str | None = None
+    description: str = ""
+    seed: int = 0
+    model: ModelSection
+    path: dict[str, Any]
+    controller: ControllerSection = ControllerSection()
+    initial: InitialSection = InitialSection()
+    failures: list[FailureSection] = []
+    source: str = Field(default="<scenario>", exclude=True)
+
+    @field_validator("path")
+    @classmethod
+    def _path(cls, v: dict[str, Any]) -> dict[str, Any]:
+        if "type" not in v:
+            raise ValueError("missing key 'type'")
+        if "duration" not in v:
+            raise ValueError("missing key 'duration'")
+        for k in ("tolerance", "orientation_tolerance", "settle"):
+            if k in v:
+                x = v[k]
+                if not isinstance(x, (int, float)) or isinstance(x, bool) or not math.isfinite(x) or x < 0:
+                    raise ValueError(f"{k} must be a finite number >= 0, got {x!r}")
+        return v
+
+    @property
+    def model_path(self) -> Path:
+        """``[model].path`` resolved against the scenario file's folder."""
+        p = Path(self.model.path)
+        if not p.is_absolute() and self.source not in ("<scenario>",):
+            p = Path(self.source).resolve().parent / p
+        return p
+
+    @property
+    def display_name(self) -> str:
+        """``name`` or the scenario file's stem."""
+        return self.name or Path(self.source).stem
+
+    @property
+    def tolerance(self) -> float:
+        """Position tolerance (m) deciding ``task_completed`` (default 5 mm)."""
+        return float(self.path.get("tolerance", 0.005))
+
+    @property
+    def orientation_tolerance(self) -> float:
+        """Orientation tolerance (rad) deciding ``task_completed`` (default 0.05 rad)."""
+        return float(self.path.get("orientation_tolerance", 0.05))
+
+    @property
+    def settle(self) -> float:
+        """Simulated time after the path ends (s, default 0.5)."""
+        return float(self.path.get("settle", 0.5))
+
+    @property
+    def duration(self) -> float:
+        """Path duration (s)."""
+        return float(self.path["duration"])
+
+    @property
+    def end_time(self) -> float:
+        """Total simulated time: duration + settle."""
+        return self.duration + self.settle
+
+    def path_spec(self) -> dict[str, Any]:
+        """The ``[path]`` table without the evaluation keys, for :func:`ftcontrol.paths.make_path`."""
+        return {k: v for k, v in self.path.items() if k not in ("tolerance", "orientation_tolerance", "settle")}
+
+    def with_overrides(self, **changes: Any) -> Scenario:
+        """A copy with top-level fields replaced (e.g. ``failures=[...]``, ``seed=3``)."""
+        data = self.model_dump()
+        data.update(changes)
+        return Scenario.model_validate({**data, "source": self.source})
+
+    def with_strategy(self, strategy: str) -> Scenario:
+        """A copy using another strategy."""
+        ctrl = self.controller.model_dump()
+        ctrl["strategy"] = strategy
+        return self.with_overrides(controller=ctrl)
+
+
+def _loc(loc: tuple[int | str, ...]) -> str:
+    if not loc:
+        return "(top level)"
+    out = ""
+    head, *rest = loc
+    if isinstance(head, str) and head in ("model", "path", "controller", "initial"):
+        out = f"[{head}]"
+    elif head == "failures":
+        if rest and isinstance(rest[0], int):
+            out = f"[[failures]] #{int(rest[0]) + 1}"
+            rest = rest[1:]
+        else:
+            out = "[[failures]]"
+    else:
+        out = str(head)
+        return out + "".join(f"[{r}]" if isinstance(r, int) else f".{r}" for r in rest)
+    for r in rest:
+        out += f"[{r}]" if isinstance(r, int) else f".{r}"
+    return out
+
+
+def scenario_from_dict(data: dict[str, Any], source: str = "<scenario>") -> Scenario:
+    """Validate a scenario mapping.
+
+    Raises:
+        ScenarioError: one line naming the file and the first invalid field.
+    """
+    try:
+        return Scenario.model_validate({**data, "source": source})
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        loc = tuple(x for x in err["loc"] if not (isinstance(x, str) and x.startswith("function-")))
+        msg = err["msg"]
+        if err["type"] == "extra_forbidden":
+            msg = "unknown key"
+        elif err["type"] == "missing":
+            msg = "missing required key"
+        msg = msg.removeprefix("Value error, ")
+        extra = f" (and {len(exc.errors()) - 1} more problem(s))" if len(exc.errors()) > 1 else ""
+        raise ScenarioError(msg + extra, source=source, field=_loc(loc)) from None
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario TOML file.
+
+    Raises:
+        ScenarioError: missing file, TOML syntax error, or an invalid field.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise ScenarioError("scenario file does not exist", source=str(path))
+    try:
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ScenarioError(f"not valid TOML: {exc}", source=str(path)) from None
+    return scenario_from_dict(data, source=str(path))
+
+
+def default_scenario_path() -> Path:
+    """The default scenario (``scenarios/iiwa_pose_circle.toml``)."""
+    return SCENARIO_DIR / "iiwa_pose_circle.toml"

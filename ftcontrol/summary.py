@@ -1,0 +1,165 @@
+"""Run summaries (``summary.json``) computed from a :class:`~ftcontrol.record.RunRecord`.
+
+Format (all errors in metres / radians, times in seconds; ``null`` where undefined)::
+
+    {
+      "format": "ftcontrol.summary/1",
+      "scenario": str, "strategy": str, "seed": int,
+      "model": str, "site": str, "task": str, "joints": [str], "scale": float,
+      "failures": [{"joint", "time", "detected_time", "mode", "locked_angle",
+                    "r_at_failure", "w_at_failure"}],
+      "tracking": {"pre_failure":  {"rms_position", "max_position", "rms_orientation", "max_orientation"},
+                   "post_failure": {... same, null when there is no failure}},
+      "task_completed": bool,   # post-failure (whole run if no failure) max position error
+                                # <= tolerance and, for tasks with orientation, max
+                                # orientation error <= orientation_tolerance
+      "tolerance": float, "orientation_tolerance": float,
+      "min_r_pre_failure": float,          # min over pre-failure steps of min_i r_i
+      "failed_joint_r_at_failure": float|null, "failed_joint_w_at_failure": float|null,
+      "final_min_r": float, "final_w": float,   # over the joints still working at the end
+      "locked_drift_max": float|null,   # max |q_i - locked angle| over locked joints (rad)
+      "slack_solves": int, "joint_limit_steps": int, "control_steps": int,
+      "sim_time": float, "wall_time": float, "realtime_factor": float,
+      "complete": bool                  # false if the run was interrupted
+    }
+
+Pre-failure steps are those with ``t <`` the first failure's time; post-failure steps
+those with ``t >=`` it (the transient before detection included).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .record import RunRecord
+
+__all__ = ["SUMMARY_FORMAT", "summarize", "tracking_stats", "write_json_atomic"]
+
+SUMMARY_FORMAT = "ftcontrol.summary/1"
+
+
+def _f(x: float) -> float | None:
+    return None if x is None or not math.isfinite(x) else float(x)
+
+
+def tracking_stats(pos_err: np.ndarray, ori_err: np.ndarray) -> dict[str, float | None]:
+    """RMS and max of the position (m) and orientation (rad) errors; None where empty/NaN."""
+    out: dict[str, float | None] = {"rms_position": None, "max_position": None, "rms_orientation": None, "max_orientation": None}
+    if pos_err.size:
+        out["rms_position"] = _f(float(np.sqrt(np.mean(pos_err**2))))
+        out["max_position"] = _f(float(np.max(pos_err)))
+    o = ori_err[np.isfinite(ori_err)] if ori_err.size else ori_err
+    if o.size:
+        out["rms_orientation"] = _f(float(np.sqrt(np.mean(o**2))))
+        out["max_orientation"] = _f(float(np.max(o)))
+    return out
+
+
+def summarize(
+    rec: RunRecord,
+    *,
+    scenario: str,
+    strategy: str,
+    seed: int,
+    model: str,
+    site: str,
+    task: str,
+    has_orientation: bool,
+    scale: float,
+    tolerance: float,
+    orientation_tolerance: float,
+    slack_solves: int,
+    wall_time: float,
+    complete: bool,
+) -> dict[str, Any]:
+    """The summary dictionary documented in the module docstring."""
+    k = rec.size
+    t = rec.t[:k]
+    fails = rec.failures
+    t_fail = fails[0].time if fails else math.inf
+    pre = t < t_fail
+    post = ~pre
+    ori = rec.ori_err[:k] if has_orientation else np.full(k, np.nan)
+    pre_stats = tracking_stats(rec.pos_err[:k][pre], ori[pre])
+    post_stats = tracking_stats(rec.pos_err[:k][post], ori[post]) if fails else {
+        "rms_position": None, "max_position": None, "rms_orientation": None, "max_orientation": None
+    }
+    judge = post_stats if fails else pre_stats
+    completed = judge["max_position"] is not None and judge["max_position"] <= tolerance
+    if has_orientation and completed:
+        mo = judge["max_orientation"]
+        completed = mo is not None and mo <= orientation_tolerance
+    completed = bool(completed and complete)
+
+    drift = None
+    if fails:
+        d = 0.0
+        for e in fails:
+            mask = t >= e.time
+            if np.any(mask):
+                d = max(d, float(np.max(np.abs(rec.q[:k][mask, e.index] - e.locked_angle))))
+        drift = d
+    sim_time = float(t[-1] - t[0]) + (float(t[1] - t[0]) if k > 1 else 0.0) if k else 0.0
+    minr_pre = rec.min_r[:k][pre]
+    return {
+        "format": SUMMARY_FORMAT,
+        "scenario": scenario,
+        "strategy": strategy,
+        "seed": seed,
+        "model": model,
+        "site": site,
+        "task": task,
+        "joints": list(rec.joint_names),
+        "scale": scale,
+        "failures": [
+            {
+                "joint": e.joint,
+                "time": e.time,
+                "detected_time": e.detected_time,
+                "mode": e.mode,
+                "locked_angle": e.locked_angle,
+                "r_at_failure": _f(e.r_at_failure),
+                "w_at_failure": _f(e.w_at_failure),
+            }
+            for e in fails
+        ],
+        "tracking": {"pre_failure": pre_stats, "post_failure": post_stats},
+        "task_completed": completed,
+        "tolerance": tolerance,
+        "orientation_tolerance": orientation_tolerance,
+        "min_r_pre_failure": _f(float(np.min(minr_pre))) if minr_pre.size else None,
+        "failed_joint_r_at_failure": _f(fails[0].r_at_failure) if fails else None,
+        "failed_joint_w_at_failure": _f(fails[0].w_at_failure) if fails else None,
+        "final_min_r": _f(float(rec.min_r[k - 1])) if k else None,
+        "final_w": _f(float(rec.w[k - 1])) if k else None,
+        "locked_drift_max": drift,
+        "slack_solves": int(slack_solves),
+        "joint_limit_steps": int(np.count_nonzero(rec.at_limit[:k])),
+        "control_steps": int(k),
+        "sim_time": sim_time,
+        "wall_time": float(wall_time),
+        "realtime_factor": float(sim_time / wall_time) if wall_time > 0 else None,
+        "complete": bool(complete),
+    }
+
+
+def write_json_atomic(path: Path, obj: Any) -> None:
+    """Write JSON to ``path`` through a temporary file and a rename (never half-written)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            json.dump(obj, fh, indent=2, allow_nan=False)
+            fh.write("\n")
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise

@@ -98,6 +98,10 @@ class ControllerConfig:
         position_gain: ``K_p`` in 1/s on the position error.
         orientation_gain: ``K_o`` in 1/s on the orientation error.
         gain: ``k``, secondary-objective gain (rad/s per unit gradient).
+        secondary_speed: cap (rad/s) on the joint speed the secondary objective asks
+            for: gradient strategies scale ``k g`` down to this norm; epigraph strategies
+            bound ``t <= min_i phi_i + secondary_speed * dt * ||g_{i*}||`` (``i*`` the active
+            worst case), so self-motion stays slow enough for the arm's dynamics to follow.
         softmin_beta: sharpness ``beta`` of the soft-min.
         weights: per-joint weights ``a_i >= 0`` (weighted strategies); None = all 1.
         limit_gain: position-limit gain in (0, 1] (mink's ConfigurationLimit gain).
@@ -114,6 +118,7 @@ class ControllerConfig:
     position_gain: float = 20.0
     orientation_gain: float = 20.0
     gain: float = 5.0
+    secondary_speed: float = 0.5
     softmin_beta: float = 20.0
     weights: tuple[float, ...] | None = None
     limit_gain: float = 0.5
@@ -127,7 +132,7 @@ class ControllerConfig:
             raise InputError(f"unknown strategy {self.strategy!r}; valid: {', '.join(STRATEGIES)}", field="strategy")
         if self.solver not in SOLVERS:
             raise InputError(f"unknown solver {self.solver!r}; valid: {', '.join(SOLVERS)}", field="solver")
-        for name in ("rate", "position_gain", "orientation_gain", "gain", "softmin_beta", "slack_weight", "damping"):
+        for name in ("rate", "position_gain", "orientation_gain", "gain", "secondary_speed", "softmin_beta", "slack_weight", "damping"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0) or (name in ("rate", "softmin_beta", "slack_weight") and v == 0):
                 raise InputError(f"must be a finite number > 0, got {v!r}", field=name)
@@ -164,6 +169,7 @@ class StrategyContext:
     beta: float
     weights: FloatArray
     protect: NDArray[np.bool_]
+    speed: float = math.inf
 
 
 class StrategyTerms(NamedTuple):
@@ -174,12 +180,14 @@ class StrategyTerms(NamedTuple):
         epigraph_phi: ``(r,)`` current values ``phi_i`` for an epigraph (maximin) term, or None.
         epigraph_grad: ``(r, n_w)`` their gradients ``g_i``.
         epigraph_gain: ``k``; the objective gets ``-(k/dt) t``.
+        epigraph_cap: upper bound of ``t - min_i phi_i`` (improvement per step).
     """
 
     linear: FloatArray
     epigraph_phi: FloatArray | None = None
     epigraph_grad: FloatArray | None = None
     epigraph_gain: float = 0.0
+    epigraph_cap: float = math.inf
 
 
 class Strategy:
@@ -206,7 +214,18 @@ def _epigraph(ctx: StrategyContext, phi: FloatArray, dphi: FloatArray) -> Strate
     n = ctx.grad.ds.shape[1]
     if phi.size == 0:
         return StrategyTerms(np.zeros(n))
-    return StrategyTerms(np.zeros(n), phi, dphi, ctx.gain)
+    i = int(np.argmin(phi))
+    cap = ctx.speed * ctx.dt * float(np.linalg.norm(dphi[i]))
+    return StrategyTerms(np.zeros(n), phi, dphi, ctx.gain, cap)
+
+
+def _ascent(ctx: StrategyContext, g: FloatArray) -> StrategyTerms:
+    """Gradient-ascent terms ``c = -k g``, with ``||k g||`` capped at ``ctx.speed``."""
+    step = ctx.gain * g
+    norm = float(np.linalg.norm(step))
+    if norm > ctx.speed:
+        step *= ctx.speed / norm
+    return StrategyTerms(-step)
 
 
 class MinNorm(Strategy):
@@ -224,7 +243,7 @@ class Manipulability(Strategy):
     def qp_terms(self, ctx: StrategyContext) -> StrategyTerms:
         w = ctx.grad.measures.w
         g = ctx.grad.dw / w if w > 0 else ctx.grad.dw
-        return StrategyTerms(-ctx.gain * g)
+        return _ascent(ctx, g)
 
     def measure(self, ft: FaultTolerance, weights: FloatArray) -> float:
         return ft.w
@@ -241,7 +260,7 @@ class RelativeGradient(Strategy):
         if idx.size == 0:
             return StrategyTerms(np.zeros(ctx.grad.ds.shape[1]))
         i = int(idx[np.argmin(ctx.grad.measures.r[idx])])
-        return StrategyTerms(-ctx.gain * ctx.grad.dr[i])
+        return _ascent(ctx, ctx.grad.dr[i])
 
 
 class RelativeSoftmin(Strategy):
@@ -259,7 +278,7 @@ class RelativeSoftmin(Strategy):
         z = -ctx.beta * (r - r.min())
         pi = np.exp(z)
         pi /= pi.sum()
-        return StrategyTerms(-ctx.gain * (pi @ ctx.grad.dr[idx]))
+        return _ascent(ctx, pi @ ctx.grad.dr[idx])
 
 
 class RelativeMaximin(Strategy):
@@ -317,7 +336,7 @@ class WeightedSum(Strategy):
     uses_gradient = True
 
     def qp_terms(self, ctx: StrategyContext) -> StrategyTerms:
-        return StrategyTerms(-ctx.gain * (ctx.weights @ ctx.grad.dr))
+        return _ascent(ctx, ctx.weights @ ctx.grad.dr)
 
     def measure(self, ft: FaultTolerance, weights: FloatArray) -> float:
         return float(weights @ ft.r)
@@ -477,7 +496,8 @@ def build_control_problem(
     h = phi.copy() if h_l is None else np.concatenate([phi, h_l])
     A = np.hstack([J, np.zeros((m, 1))])
     big = 1e6
-    return ControlProblem(P, q, G, h, A, v, np.append(lb, -big), np.append(ub, big), n, "task")
+    t_hi = float(np.min(phi)) + terms.epigraph_cap if math.isfinite(terms.epigraph_cap) else big
+    return ControlProblem(P, q, G, h, A, v, np.append(lb, -big), np.append(ub, t_hi), n, "task")
 
 
 def build_slack_problem(
@@ -688,7 +708,7 @@ class FaultTolerantController:
             H_all = kin.task_hessian(J6)
             H = H_all[np.ix_(idx, np.arange(kin.m), idx)] if idx.size < n else H_all
             grad = fault_tolerance_gradient(J, H)
-            ctx = StrategyContext(grad, dt, cfg.gain, cfg.softmin_beta, self.weights[idx], protect)
+            ctx = StrategyContext(grad, dt, cfg.gain, cfg.softmin_beta, self.weights[idx], protect, cfg.secondary_speed)
             if isinstance(strat, PairwiseMaximin):
                 terms = strat.qp_terms_with_hessian(ctx, H)
             else:

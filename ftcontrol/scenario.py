@@ -91,6 +91,7 @@ class ControllerSection(_Strict):
     rate: float = Field(default=100.0, gt=0)
     solver: str = "daqp"
     gain: float = Field(default=5.0, ge=0)
+    secondary_speed: float = Field(default=0.5, gt=0)
     position_gain: float = Field(default=20.0, ge=0)
     orientation_gain: float = Field(default=20.0, ge=0)
     softmin_beta: float = Field(default=20.0, gt=0)
@@ -103,7 +104,7 @@ class ControllerSection(_Strict):
     velocity_limits: list[float] | float | None = None
 
     _fin = field_validator(
-        "rate", "gain", "position_gain", "orientation_gain", "softmin_beta", "weights", "limit_gain",
+        "rate", "gain", "secondary_speed", "position_gain", "orientation_gain", "softmin_beta", "weights", "limit_gain",
         "slack_weight", "damping", "floor_margin", "velocity_limits",
     )(_finite)
 
@@ -145,6 +146,7 @@ class ControllerSection(_Strict):
             position_gain=self.position_gain,
             orientation_gain=self.orientation_gain,
             gain=self.gain,
+            secondary_speed=self.secondary_speed,
             softmin_beta=self.softmin_beta,
             weights=None if self.weights is None else tuple(self.weights),
             limit_gain=self.limit_gain,

@@ -6,7 +6,8 @@ control steps the commanded velocity is integrated into a position reference ``q
 that drives the model's actuators:
 
 * position servos (``biasprm[1] < 0``, MuJoCo ``<position>`` or an equivalent
-  ``<general>``): ``ctrl = q_ref``;
+  ``<general>``, force ``kp (ctrl - q) - kv qdot``): ``ctrl = q_ref + (kv/kp) qdot_cmd``,
+  the velocity feed-forward that cancels the servo's damping lag;
 * velocity servos (``biasprm[2] < 0``, ``biasprm[1] = 0``): ``ctrl = qdot_cmd``;
 * motors (no bias): ``ctrl = kp (q_ref - q) + kd (qdot_cmd - qdot)`` with the scenario's
   servo gains.
@@ -92,16 +93,21 @@ def _compile_with_brakes(model_path: Path, joint_names: Sequence[str], timestep:
         raise ModelError(f"does not compile with brakes: {' '.join(str(exc).split())}", source=str(model_path)) from None
 
 
+MAX_REFERENCE_LEAD = 0.1
+"""rad: anti-windup, the position reference never runs further than this ahead of the joint."""
+
+
 @dataclass
 class _Actuation:
     kind: NDArray[np.int64]  # 0 position, 1 velocity, 2 motor
     act_ids: NDArray[np.int64]
+    ff: NDArray[np.float64]  # kv / kp of position servos (velocity feed-forward, s)
     kp: float = 1000.0
     kd: float = 50.0
 
 
 def _actuators_for(model: mujoco.MjModel, kin: ArmKinematics, source: str) -> _Actuation:
-    act_ids, kinds = [], []
+    act_ids, kinds, ff = [], [], []
     for name, j in zip(kin.joint_names, kin.joint_ids):
         found = -1
         for a in range(model.nu):
@@ -113,7 +119,8 @@ def _actuators_for(model: mujoco.MjModel, kin: ArmKinematics, source: str) -> _A
         b = model.actuator_biasprm[found]
         kinds.append(0 if b[1] < 0 else (1 if b[2] < 0 else 2))
         act_ids.append(found)
-    return _Actuation(np.asarray(kinds), np.asarray(act_ids))
+        ff.append(float(-b[2] / -b[1]) if b[1] < 0 else 0.0)
+    return _Actuation(np.asarray(kinds), np.asarray(act_ids), np.asarray(ff))
 
 
 def _velocity_limits(model: mujoco.MjModel, kin: ArmKinematics, override: list[float] | float | None, source: str) -> FloatArray:
@@ -232,11 +239,14 @@ class Simulation:
                 rec.size = k + 1
                 last_r, last_w = out.r, out.measures.w
                 qdot = out.qdot
+                ff = act.ff[pos_j] * qdot[pos_j]
                 for _ in range(self.substeps):
                     q_ref += qdot * h
+                    qm = d.qpos[qpos_ids]
+                    np.clip(q_ref, qm - MAX_REFERENCE_LEAD, qm + MAX_REFERENCE_LEAD, out=q_ref)
                     np.clip(q_ref, lo, hi, out=q_ref)
                     if pos_act.size:
-                        d.ctrl[pos_act] = q_ref[pos_j]
+                        d.ctrl[pos_act] = q_ref[pos_j] + ff
                     if vel_act.size:
                         d.ctrl[vel_act] = qdot[vel_j]
                     if mot_act.size:

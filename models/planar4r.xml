@@ -41,10 +41,10 @@
     </body>
   </worldbody>
   <actuator>
-    <position name="a1" joint="j1" kp="6000" kv="418.0" ctrllimited="true" ctrlrange="-2.9670597 2.9670597" forcelimited="true" forcerange="-300 300"/>
-    <position name="a2" joint="j2" kp="4000" kv="227.0" ctrllimited="true" ctrlrange="-2.9670597 2.9670597" forcelimited="true" forcerange="-200 200"/>
-    <position name="a3" joint="j3" kp="3000" kv="115.0" ctrllimited="true" ctrlrange="-2.9670597 2.9670597" forcelimited="true" forcerange="-100 100"/>
-    <position name="a4" joint="j4" kp="2000" kv="44.3" ctrllimited="true" ctrlrange="-2.9670597 2.9670597" forcelimited="true" forcerange="-50 50"/>
+    <position name="a1" joint="j1" kp="60000" kv="1321.8" ctrllimited="true" ctrlrange="-2.9670597 2.9670597" forcelimited="true" forcerange="-1500 1500"/>
+    <position name="a2" joint="j2" kp="40000" kv="717.8" ctrllimited="true" ctrlrange="-2.9670597 2.9670597" forcelimited="true" forcerange="-1000 1000"/>
+    <position name="a3" joint="j3" kp="30000" kv="363.7" ctrllimited="true" ctrlrange="-2.9670597 2.9670597" forcelimited="true" forcerange="-500 500"/>
+    <position name="a4" joint="j4" kp="20000" kv="140.1" ctrllimited="true" ctrlrange="-2.9670597 2.9670597" forcelimited="true" forcerange="-250 250"/>
   </actuator>
   <keyframe>
     <key name="home" qpos="0 1.570796 -1.570796 1.570796" ctrl="0 1.570796 -1.570796 1.570796"/>

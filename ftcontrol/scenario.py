@@ -218,6 +218,9 @@ class Scenario(_Strict):
             raise ValueError("missing key 'type'")
         if "duration" not in v:
             raise ValueError("missing key 'duration'")
+        d = v["duration"]
+        if not isinstance(d, (int, float)) or isinstance(d, bool) or not math.isfinite(d) or d <= 0:
+            raise ValueError(f"duration must be a finite number > 0, got {d!r}")
         for k in ("tolerance", "orientation_tolerance", "settle"):
             if k in v:
                 x = v[k]

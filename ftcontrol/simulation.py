@@ -426,7 +426,7 @@ def build_simulation(sc: Scenario, *, strategy: str | None = None) -> Simulation
     pos0, R0 = kin.site_pose(d)
     quat0 = np.empty(4)
     mujoco.mju_mat2Quat(quat0, R0.reshape(-1))
-    path = make_path(sc.path_spec(), start_position=pos0, start_quat=quat0)
+    path = make_path(sc.path_spec(), start_position=pos0, start_quat=quat0, source=src)
     if sc.path_spec().get("type") == "hold" and False:
         pass
     _check_reachable(sc, kin, d, path)

@@ -60,8 +60,7 @@ def assert_gradients_match(J: FloatArray, H: FloatArray, fd: dict[str, FloatArra
     assert np.allclose(g.dr, fd["dr"], atol=tol), np.abs(g.dr - fd["dr"]).max()
     assert np.allclose(g.dw, fd["dw"], atol=tol * scale_w), np.abs(g.dw - fd["dw"]).max()
     assert np.allclose(g.dw_reduced, fd["dw_reduced"], atol=tol * scale_w), np.abs(g.dw_reduced - fd["dw_reduced"]).max()
-    # where r_i vanishes the reported gradient of r_i is the subgradient 0
-    assert np.all(g.dr[ft.r < 1e-9] == 0.0)
+    # where r_i vanishes, dr_i is a subgradient: checked by test_subgradient_at_intolerant_configuration
     # pseudo-inverse and projector are consistent with J
     n = J.shape[1]
     assert np.allclose(g.projector, np.eye(n) - g.pinv @ J, atol=1e-10)
@@ -193,3 +192,41 @@ def test_iiwa_elbow_structurally_intolerant_for_pose() -> None:
         J = arm.evaluate(rng.uniform(-1.5, 1.5, 7), hessian=False).J
         assert abs(np.linalg.det(np.delete(J, 3, axis=1))) < 1e-12
         assert fault_tolerance(J).r[3] < 1e-9
+
+
+def test_subgradient_at_intolerant_configuration() -> None:
+    """At t3 = 0 the planar 3R arm is intolerant to joint 1 (r_1 = 0, SPEC value 1): r_1 is
+    not differentiable there (like |x|), and dr_1 must be the steepest-ascent direction: a
+    one-sided finite difference along it grows like ||dr_1||, and no random unit direction
+    grows faster."""
+
+    def Jfun(q: FloatArray) -> FloatArray:
+        c = np.cumsum(q)
+        J = np.zeros((2, 3))
+        for i in range(3):
+            J[0, i] = -np.sum(np.sin(c[i:]))
+            J[1, i] = np.sum(np.cos(c[i:]))
+        return J
+
+    def Hfun(q: FloatArray, h: float = 1e-6) -> FloatArray:
+        H = np.zeros((3, 2, 3))
+        for k in range(3):
+            e = np.zeros(3)
+            e[k] = h
+            H[k] = (Jfun(q + e) - Jfun(q - e)) / (2 * h)
+        return H
+
+    q = np.array([0.3, 1.1, 0.0])
+    g = fault_tolerance_gradient(Jfun(q), Hfun(q))
+    assert g.measures.r[0] < 1e-9
+    d = g.dr[0]
+    speed = float(np.linalg.norm(d))
+    assert speed > 0.1
+    h = 1e-6
+    grow = fault_tolerance(Jfun(q + h * d / speed)).r[0] / h
+    assert grow == pytest.approx(speed, rel=1e-4)
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        u = rng.normal(size=3)
+        u /= np.linalg.norm(u)
+        assert fault_tolerance(Jfun(q + h * u)).r[0] / h <= speed * (1 + 1e-4)

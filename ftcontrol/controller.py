@@ -61,7 +61,7 @@ import qpsolvers
 from numpy.typing import NDArray
 
 from .errors import InputError
-from .gradients import FaultToleranceGradient, fault_tolerance_gradient
+from .gradients import FaultToleranceGradient, gradient_unchecked
 from .kinematics import ArmKinematics
 from .measures import FaultTolerance, fault_tolerance
 
@@ -607,7 +607,16 @@ class FaultTolerantController:
         self._floor = self._make_floor_limit()
         self._v6 = np.zeros(6)
         self._structural_cache: dict[bytes, tuple[int, ...]] = {}
+        self._update_sets()
+
+    def _update_sets(self) -> None:
+        """Recompute the working indices, the structural set and the protect mask."""
+        self._idx = np.flatnonzero(self.working)
         self.structural: tuple[int, ...] = self._structural()
+        self._protect = ~np.isin(self._idx, self.structural)
+        self._dofs_w = self.kinematics.dof_ids[self._idx]
+        self._qpos_w = self.kinematics.qpos_ids[self._idx]
+        self._full = bool(self._idx.size == self.kinematics.n)
 
     def _structural(self) -> tuple[int, ...]:
         key = self.working.tobytes()
@@ -647,19 +656,20 @@ class FaultTolerantController:
         geoms = [g for g in geoms if int(model.geom_bodyid[g]) != first]
         if not geoms:
             return None
-        return mink.CollisionAvoidanceLimit(
+        limit = mink.CollisionAvoidanceLimit(
             model,
             geom_pairs=[(geoms, [fid])],
             minimum_distance_from_collisions=self.config.floor_margin,
             collision_detection_distance=max(0.1, 5 * self.config.floor_margin),
             gain=0.85,
         )
+        return limit
 
     def mark_locked(self, index: int) -> None:
         """Tell the controller that joint ``index`` is locked: it is excluded from now on."""
         self.working[index] = False
         self._prev = None
-        self.structural = self._structural()
+        self._update_sets()
 
     # ------------------------------------------------------------------ one step
     def desired_task_velocity(
@@ -689,8 +699,7 @@ class FaultTolerantController:
         cfg = self.config
         dt = cfg.dt
         n = kin.n
-        wk = self.working
-        idx = np.flatnonzero(wk)
+        idx = self._idx
         pos, R = data.site_xpos[kin.site_id], data.site_xmat[kin.site_id]
         quat = np.empty(4)
         mujoco.mju_mat2Quat(quat, R)
@@ -698,16 +707,14 @@ class FaultTolerantController:
 
         J6 = kin.spatial_jacobian(data)
         J_all = J6[self._rows] * self._row_scale[:, None]
-        J = J_all[:, idx]
+        J = J_all if self._full else J_all[:, idx]
         strat = self.strategy
         grad: FaultToleranceGradient | None = None
-        protect = np.ones(idx.size, dtype=bool)
-        if self.structural:
-            protect[np.isin(idx, self.structural)] = False
+        protect = self._protect
         if strat.uses_gradient and idx.size > kin.m:
             H_all = kin.task_hessian(J6)
-            H = H_all[np.ix_(idx, np.arange(kin.m), idx)] if idx.size < n else H_all
-            grad = fault_tolerance_gradient(J, H)
+            H = H_all if self._full else H_all[idx][:, :, idx]
+            grad = gradient_unchecked(J, H)
             ctx = StrategyContext(grad, dt, cfg.gain, cfg.softmin_beta, self.weights[idx], protect, cfg.secondary_speed)
             if isinstance(strat, PairwiseMaximin):
                 terms = strat.qp_terms_with_hessian(ctx, H)
@@ -718,7 +725,7 @@ class FaultTolerantController:
             ft = fault_tolerance(J)
             terms = StrategyTerms(np.zeros(idx.size))
 
-        q = data.qpos[kin.qpos_ids[idx]]
+        q = data.qpos[self._qpos_w]
         lo, hi = kin.range[idx, 0], kin.range[idx, 1]
         vmax = self.velocity_limits[idx]
         g = cfg.limit_gain / dt
@@ -735,7 +742,7 @@ class FaultTolerantController:
             cons = self._floor.compute_qp_inequalities(types.SimpleNamespace(data=data), dt)  # type: ignore[attr-defined]
             active = np.isfinite(cons.h)
             if np.any(active):
-                G_lim = cons.G[active][:, kin.dof_ids[idx]]
+                G_lim = cons.G[active][:, self._dofs_w]
                 h_lim = cons.h[active]
 
         x: FloatArray | None = None

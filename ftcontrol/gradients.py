@@ -77,6 +77,13 @@ def fault_tolerance_gradient(
     Hh = np.asarray(H, dtype=np.float64)
     if Hh.shape != (n, m, n):
         raise DimensionError(f"Hessian must have shape {(n, m, n)}, got {Hh.shape}", field="H")
+    return gradient_unchecked(A, Hh, rtol, atol)
+
+
+def gradient_unchecked(A: FloatArray, Hh: FloatArray, rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL) -> FaultToleranceGradient:
+    """:func:`fault_tolerance_gradient` without input validation (the controller's hot path:
+    ``A`` must be a finite float ``(m, n)`` array and ``Hh`` ``(n, m, n)``)."""
+    m, n = A.shape
     U, s, Vt = np.linalg.svd(A, full_matrices=True)
     p = _rank_from_sv(s, rtol, atol)
     w = _constrained_w(s, p)
@@ -99,9 +106,12 @@ def fault_tolerance_gradient(
         u = np.zeros_like(V2)
         big = r > R_DIRECTION
         u[big] = V2[big] / r[big, None]
-        for i in np.flatnonzero(~big):
-            _, _, vt = np.linalg.svd(D[:, i, :], full_matrices=False)
-            u[i] = vt[0] if (V2[i] @ vt[0]) >= 0 else -vt[0]
+        if V2.shape[1] == 1:  # one degree of redundancy: N_i is a scalar, u_i = +-1
+            u[~big, 0] = 1.0
+        else:
+            for i in np.flatnonzero(~big):
+                _, _, vt = np.linalg.svd(D[:, i, :], full_matrices=False)
+                u[i] = vt[0] if (V2[i] @ vt[0]) >= 0 else -vt[0]
         dr = (D * u[None, :, :]).sum(axis=2).T
     dwr = w * dr + r[:, None] * dw[None, :]
     ft = FaultTolerance(s, p, w, V2, r, r * w)

@@ -21,13 +21,14 @@ Array layout: ``ds[i, k] = d s_i / d q_k`` (row ``i`` is the gradient of measure
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .errors import DimensionError
-from .measures import DEFAULT_ATOL, DEFAULT_RTOL, FaultTolerance, _constrained_w, _rank_from_sv, as_jacobian
+from .measures import DEFAULT_ATOL, DEFAULT_RTOL, FaultTolerance, as_jacobian
 
 __all__ = ["FaultToleranceGradient", "R_DIRECTION", "fault_tolerance_gradient"]
 
@@ -85,34 +86,37 @@ def gradient_unchecked(A: FloatArray, Hh: FloatArray, rtol: float = DEFAULT_RTOL
     ``A`` must be a finite float ``(m, n)`` array and ``Hh`` ``(n, m, n)``)."""
     m, n = A.shape
     U, s, Vt = np.linalg.svd(A, full_matrices=True)
-    p = _rank_from_sv(s, rtol, atol)
-    w = _constrained_w(s, p)
+    sl = s.tolist()
+    thr = max(rtol * sl[0], atol) if sl else atol
+    p = 0 if (not sl or sl[0] <= atol) else sum(1 for x in sl if x > thr)
+    w = math.prod(sl[:p]) if p > 0 else 0.0
     V2 = Vt[p:].T  # (n, n - p)
     P = V2 @ V2.T
-    s2 = (V2 * V2).sum(axis=1)
-    r = np.sqrt(np.clip(s2, 0.0, 1.0))
+    r = np.sqrt((V2 * V2).sum(axis=1))
+    np.minimum(r, 1.0, out=r)
     pinv = (Vt[:p].T / s[:p]) @ U[:, :p].T  # (n, m)
 
     JpH = pinv @ Hh  # (n_k, n, n): J^+ H[k]
-    ds = (-2.0 * (JpH * P).sum(axis=2)).T  # [J^+ H[k] P]_ii = sum_j (J^+ H[k])_ij P_ij (P symmetric)
+    ds = -2.0 * (JpH * P).sum(axis=2).T  # [J^+ H[k] P]_ii = sum_j (J^+ H[k])_ij P_ij (P symmetric)
     dw = (w * JpH.reshape(n, n * n)[:, :: n + 1].sum(axis=1)) if p > 0 else np.zeros(n)
     # dr_i = u_i . dN_i with dN/dq_k = -(J^+ H[k] V2) (the part of dV2 that rotates the
     # basis inside the null space leaves every ||N_i|| unchanged) and u_i = N_i / r_i; where
     # r_i <= R_DIRECTION the unit vector u_i is the steepest-ascent direction of ||N_i||
     # (top right-singular vector of dN_i), a subgradient of r_i at a zero.
-    dr = np.zeros((n, n))
-    if V2.shape[1]:
-        D = -(JpH @ V2)  # (n_k, n, n - p)
-        u = np.zeros_like(V2)
-        big = r > R_DIRECTION
-        u[big] = V2[big] / r[big, None]
-        if V2.shape[1] == 1:  # one degree of redundancy: N_i is a scalar, u_i = +-1
-            u[~big, 0] = 1.0
-        else:
-            for i in np.flatnonzero(~big):
-                _, _, vt = np.linalg.svd(D[:, i, :], full_matrices=False)
-                u[i] = vt[0] if (V2[i] @ vt[0]) >= 0 else -vt[0]
-        dr = (D * u[None, :, :]).sum(axis=2).T
-    dwr = w * dr + r[:, None] * dw[None, :]
+    k = n - p
+    if k:
+        D = JpH @ V2  # (n_k, n, k), = -dN/dq_k
+        u = V2 / np.maximum(r, R_DIRECTION)[:, None]
+        if float(r.min()) <= R_DIRECTION:
+            for i in np.flatnonzero(r <= R_DIRECTION):
+                if k == 1:  # one degree of redundancy: N_i is a scalar, u_i = +-1
+                    u[i, 0] = 1.0
+                else:
+                    _, _, vt = np.linalg.svd(D[:, i, :], full_matrices=False)
+                    u[i] = vt[0] if (V2[i] @ vt[0]) >= 0 else -vt[0]
+        dr = -(D * u).sum(axis=2).T
+    else:
+        dr = np.zeros((n, n))
+    dwr = w * dr + r[:, None] * dw
     ft = FaultTolerance(s, p, w, V2, r, r * w)
     return FaultToleranceGradient(ft, pinv, P, ds, dr, dw, dwr)

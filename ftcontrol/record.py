@@ -25,7 +25,8 @@ class FailureEvent:
     Attributes:
         joint: joint name.
         index: joint index within the arm (0-based).
-        time: simulated time at which the brake engaged in the physics (s).
+        time: scheduled failure time (s); the brake engages at the first physics step at
+            or after it (within one timestep).
         detected_time: time at which the controller learnt of it (``time + detection_delay``).
         locked_angle: joint angle held by the brake (rad).
         mode: failure mode (``"locked"``).

@@ -42,7 +42,7 @@ def summary_of(sim: Simulation, rec: RunRecord) -> dict[str, Any]:
         scenario=sc.display_name,
         strategy=sim.controller.config.strategy,
         seed=sc.seed,
-        model=str(sc.model.path),
+        model=str(sc.model_path),
         site=kin.site_name,
         task=str(kin.task),
         has_orientation=kin.task.has_orientation,

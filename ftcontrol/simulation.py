@@ -264,7 +264,7 @@ class Simulation:
                         d.qvel[dofs[f.index]] = 0.0
                         locked[f.index] = True
                         events[f.joint] = FailureEvent(
-                            f.joint, f.index, float(d.time), f.detected_time, angle, f.mode,
+                            f.joint, f.index, f.time, f.detected_time, angle, f.mode,
                             float(last_r[f.index]), float(last_r[f.index] * last_w),
                         )
                     mujoco.mj_step(m, d)
@@ -427,8 +427,6 @@ def build_simulation(sc: Scenario, *, strategy: str | None = None) -> Simulation
     quat0 = np.empty(4)
     mujoco.mju_mat2Quat(quat0, R0.reshape(-1))
     path = make_path(sc.path_spec(), start_position=pos0, start_quat=quat0, source=src)
-    if sc.path_spec().get("type") == "hold" and False:
-        pass
     _check_reachable(sc, kin, d, path)
 
     h = float(model.opt.timestep)

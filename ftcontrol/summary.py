@@ -16,6 +16,8 @@ Format (all errors in metres / radians, times in seconds; ``null`` where undefin
       "tolerance": float, "orientation_tolerance": float,
       "min_r_pre_failure": float,          # min over pre-failure steps of min_i r_i
       "failed_joint_r_at_failure": float|null, "failed_joint_w_at_failure": float|null,
+                                # r_i, w_i of the first failed joint just before it locked
+                                # (the smaller one if several lock at that instant)
       "final_min_r": float, "final_w": float,   # over the joints still working at the end
       "locked_drift_max": float|null,   # max |q_i - locked angle| over locked joints (rad)
       "slack_solves": int, "joint_limit_steps": int, "control_steps": int,
@@ -108,6 +110,7 @@ def summarize(
         drift = d
     sim_time = float(t[-1] - t[0]) + (float(t[1] - t[0]) if k > 1 else 0.0) if k else 0.0
     minr_pre = rec.min_r[:k][pre]
+    first = [e for e in fails if e.time == t_fail]  # joints failing at the first failure instant
     return {
         "format": SUMMARY_FORMAT,
         "scenario": scenario,
@@ -135,8 +138,8 @@ def summarize(
         "tolerance": tolerance,
         "orientation_tolerance": orientation_tolerance,
         "min_r_pre_failure": _f(float(np.min(minr_pre))) if minr_pre.size else None,
-        "failed_joint_r_at_failure": _f(fails[0].r_at_failure) if fails else None,
-        "failed_joint_w_at_failure": _f(fails[0].w_at_failure) if fails else None,
+        "failed_joint_r_at_failure": _f(min(e.r_at_failure for e in first)) if fails else None,
+        "failed_joint_w_at_failure": _f(min(e.w_at_failure for e in first)) if fails else None,
         "final_min_r": _f(float(rec.min_r[k - 1])) if k else None,
         "final_w": _f(float(rec.w[k - 1])) if k else None,
         "locked_drift_max": drift,

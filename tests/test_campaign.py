@@ -1,0 +1,225 @@
+"""Tests of ``ftcontrol campaign`` (planar 3R, short path)."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import pytest
+
+from ftcontrol.campaign import (
+    TIMING_COLUMNS,
+    parse_times,
+    plan_cells,
+    read_results,
+    resolve_campaign,
+    sign_test_p,
+    write_report,
+)
+from ftcontrol.cli import main
+from ftcontrol.errors import InputError
+from ftcontrol.scenario import load_scenario
+
+MODEL = Path(__file__).resolve().parents[1] / "models" / "planar3r.xml"
+IIWA = Path(__file__).resolve().parents[1] / "models" / "kuka_iiwa14.xml"
+
+
+def _scenario(tmp_path: Path, name: str = "p3", duration: float = 0.8, noise: float = 0.02) -> Path:
+    """A short planar 3R scenario file (absolute model path), without failures."""
+    p = tmp_path / f"{name}.toml"
+    p.write_text(f"""
+name = "{name}"
+[model]
+path = "{MODEL.as_posix()}"
+site = "ee"
+task = "planar-xy"
+[path]
+type = "line"
+duration = {duration}
+offset = [-0.1, 0.1, 0.0]
+settle = 0.2
+[initial]
+mode = "q"
+q = [0.0, 1.5, -1.0]
+noise = {noise}
+""")
+    return p
+
+
+def _snapshot(d: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(d)): p.read_bytes() for p in sorted(d.rglob("*")) if p.is_file()} if d.exists() else {}
+
+
+def _rows(out: Path) -> list[dict[str, str]]:
+    return sorted(read_results(out / "results.csv"), key=lambda r: r["cell_id"])
+
+
+def _strip_timing(rows: list[dict[str, str]]) -> list[dict[str, str]]:
+    return [{k: v for k, v in r.items() if k not in TIMING_COLUMNS} for r in rows]
+
+
+BASE = ["--strategies", "min-norm,relative-maximin", "--times", "2"]
+
+
+def test_parse_times() -> None:
+    assert parse_times("4", 2.0, 2.5) == pytest.approx([0.25, 0.75, 1.25, 1.75])
+    assert parse_times("0.5,1.0", 2.0, 2.5) == [0.5, 1.0]
+    assert parse_times("3.0", 4.0, 4.5) == [3.0]
+    for bad in ("0", "", "x", "2.6", "-1.0", "1.0,1.0"):
+        with pytest.raises(InputError):
+            parse_times(bad, 2.0, 2.5)
+
+
+def test_sign_test() -> None:
+    assert sign_test_p(0, 0) == 1.0
+    assert sign_test_p(5, 0) == pytest.approx(2 / 32)
+    assert sign_test_p(3, 3) == 1.0
+    assert sign_test_p(9, 1) == pytest.approx(2 * 11 / 1024)
+
+
+def test_grid_size(tmp_path: Path) -> None:
+    sc = load_scenario(_scenario(tmp_path))
+    cells = plan_cells(sc, ["a", "b"], ["j1", "j2", "j3"], [0.2, 0.4, 0.6], 1, 1, 0)
+    assert len(cells) == 2 * 3 * 3 + 2
+    assert len({c.cell_id for c in cells}) == len(cells)
+    pairs = plan_cells(sc, ["a"], ["j1", "j2", "j3"], [0.2, 0.4], 2, 2, 5)
+    assert len(pairs) == 2 * (3 * 2 + 1)
+    assert {c.seed for c in pairs} == {5, 6}
+    plan = resolve_campaign(_scenario(tmp_path), strategies="all", times="3")
+    assert "pairwise-maximin" not in plan.arguments["strategies"]  # 'all' skips it on this arm
+
+
+def test_campaign_rows_resume_and_workers(tmp_path: Path) -> None:
+    sc = _scenario(tmp_path)
+    out1 = tmp_path / "c1"
+    assert main(["campaign", str(sc), *BASE, "--out", str(out1), "--workers", "1"]) == 0
+    rows1 = _rows(out1)
+    assert len(rows1) == 2 * 3 * 2 + 2
+    assert len({r["cell_id"] for r in rows1}) == len(rows1)
+    man = json.loads((out1 / "campaign.json").read_text())
+    assert man["scenario"] == str(sc.resolve()) and len(man["scenario_sha256"]) == 64
+    # report
+    rep = (out1 / "report.md").read_text()
+    assert "## Ranking" in rep and "sign test p" in rep and "run-to-run spread" in rep
+    for s in ("min-norm", "relative-maximin"):
+        assert (out1 / f"heatmap_{s}.png").stat().st_size > 0
+    # regenerable
+    (out1 / "report.md").unlink()
+    write_report(out1)
+    assert (out1 / "report.md").read_text() == rep
+
+    # 2 workers: identical results (timing columns aside)
+    out2 = tmp_path / "c2"
+    assert main(["campaign", str(sc), *BASE, "--out", str(out2), "--workers", "2"]) == 0
+    assert _strip_timing(_rows(out2)) == _strip_timing(rows1)
+
+    # resume after deleting rows: only the missing cells are redone
+    lines = (out2 / "results.csv").read_text().splitlines(keepends=True)
+    kept = lines[:1] + lines[1:-3]
+    removed = {ln.split(",", 1)[0] for ln in lines[-3:]}
+    (out2 / "results.csv").write_text("".join(kept))
+    assert main(["campaign", str(sc), *BASE, "--out", str(out2), "--workers", "2", "--resume"]) == 0
+    new_lines = (out2 / "results.csv").read_text().splitlines(keepends=True)
+    assert new_lines[: len(kept)] == kept  # untouched
+    assert {ln.split(",", 1)[0] for ln in new_lines[len(kept):]} == removed
+    assert _strip_timing(_rows(out2)) == _strip_timing(rows1)
+    # resume of a complete campaign runs nothing
+    assert main(["campaign", str(sc), *BASE, "--out", str(out2), "--resume"]) == 0
+    assert (out2 / "results.csv").read_text().splitlines(keepends=True) == new_lines
+
+
+def test_seeds_give_spread_and_se_ranking(tmp_path: Path) -> None:
+    sc = _scenario(tmp_path)
+    out = tmp_path / "s"
+    assert main(["campaign", str(sc), "--strategies", "min-norm,relative-maximin", "--joints", "j2", "--times", "1",
+                 "--seeds", "2", "--seed", "3", "--out", str(out)]) == 0
+    rows = _rows(out)
+    assert len(rows) == 2 * 2 * 2
+    assert {r["seed"] for r in rows} == {"3", "4"}
+    a = [r for r in rows if r["strategy"] == "min-norm" and r["failed_joints"]]
+    assert a[0]["pre_max_position"] != a[1]["pre_max_position"] or a[0]["final_w"] != a[1]["final_w"]
+    assert "2 SE" in (out / "report.md").read_text()
+
+
+def _bad_cases(tmp_path: Path, sc: Path) -> list[list[str]]:
+    other = _scenario(tmp_path, name="other", duration=0.9)
+    iiwa = tmp_path / "iiwa.toml"
+    iiwa.write_text(f"""
+[model]
+path = "{IIWA.as_posix()}"
+task = "pose"
+[path]
+type = "hold"
+duration = 0.5
+[initial]
+mode = "keyframe"
+key = "home"
+""")
+    return [
+        ["campaign", str(sc), "--strategies", "bogus"],
+        ["campaign", str(sc), "--strategies", "pairwise-maximin"],
+        ["campaign", str(sc), "--joints", "j9"],
+        ["campaign", str(sc), "--joints", ""],
+        ["campaign", str(sc), "--times", "0"],
+        ["campaign", str(sc), "--times", "5.0"],
+        ["campaign", str(sc), "--failures", "2"],
+        ["campaign", str(iiwa), "--failures", "2", "--joints", "j1,j2"],
+        ["campaign", str(sc), "--seeds", "0"],
+        ["campaign", str(sc), "--workers", "0"],
+        ["campaign", str(sc), *BASE],  # existing results without --resume
+        ["campaign", str(sc), "--strategies", "min-norm", "--times", "2", "--resume"],  # other arguments
+        ["campaign", str(other), *BASE, "--resume"],  # other scenario
+    ]
+
+
+def test_bad_inputs_exit_2_and_touch_nothing(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    sc = _scenario(tmp_path)
+    out = tmp_path / "c"
+    assert main(["campaign", str(sc), *BASE, "--joints", "j1", "--times", "1", "--out", str(out)]) == 0
+    before = _snapshot(out)
+    capsys.readouterr()
+    for argv in _bad_cases(tmp_path, sc):
+        rc = main([*argv, "--out", str(out)])
+        err = capsys.readouterr().err
+        assert rc == 2, argv
+        assert err.count("\n") == 1 and err.startswith("ftcontrol: error:"), (argv, err)
+        assert _snapshot(out) == before, argv
+    # a fresh folder stays absent after bad input
+    fresh = tmp_path / "fresh"
+    for argv in _bad_cases(tmp_path, sc)[:10]:
+        assert main([*argv, "--out", str(fresh)]) == 2
+        assert not fresh.exists(), argv
+    # messages list the valid names
+    main(["campaign", str(sc), "--joints", "j9", "--out", str(fresh)])
+    assert "j1, j2, j3" in capsys.readouterr().err
+    # resume with nothing to resume
+    assert main(["campaign", str(sc), *BASE, "--resume", "--out", str(fresh)]) == 2
+
+
+def test_ray_missing_is_input_error(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import builtins
+
+    real = builtins.__import__
+
+    def fake(name: str, *a: object, **k: object) -> object:
+        if name == "ray" or name.startswith("ray."):
+            raise ImportError("no ray")
+        return real(name, *a, **k)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(builtins, "__import__", fake)
+    sc = _scenario(tmp_path)
+    out = tmp_path / "r"
+    assert main(["campaign", str(sc), *BASE, "--backend", "ray", "--out", str(out)]) == 2
+    assert not out.exists()
+
+
+@pytest.mark.slow
+def test_ray_backend(tmp_path: Path) -> None:
+    pytest.importorskip("ray")
+    sc = _scenario(tmp_path)
+    args = ["--strategies", "min-norm", "--joints", "j1,j2", "--times", "1"]
+    out_l, out_r = tmp_path / "l", tmp_path / "r"
+    assert main(["campaign", str(sc), *args, "--out", str(out_l)]) == 0
+    assert main(["campaign", str(sc), *args, "--backend", "ray", "--workers", "2", "--out", str(out_r)]) == 0
+    assert _strip_timing(_rows(out_r)) == _strip_timing(_rows(out_l))

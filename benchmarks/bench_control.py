@@ -21,6 +21,8 @@ Prints three tables:
 from __future__ import annotations
 
 import argparse
+import contextlib
+import os
 import statistics
 import sys
 import tempfile
@@ -47,6 +49,22 @@ from ftcontrol.gradients import fault_tolerance_gradient  # noqa: E402
 from ftcontrol.kinematics import ArmKinematics, load_model  # noqa: E402
 
 MODEL = ROOT / "models" / "kuka_iiwa14.xml"
+
+
+@contextlib.contextmanager
+def _quiet_stdout():  # type: ignore[no-untyped-def]
+    """Silence C-level prints on fd 1 (OSQP prints "Polishing not needed ..." per solve)."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        yield
+    finally:
+        sys.stdout.flush()
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(devnull)
 
 
 def _percentile(xs: list[float], p: float) -> float:
@@ -177,7 +195,8 @@ def main() -> int:
                 label = ""
             cells, slack = [], []
             for solver in ("daqp", "osqp"):
-                med, p90, ns = bench_step(task, strategy, solver, args.steps)
+                with _quiet_stdout():
+                    med, p90, ns = bench_step(task, strategy, solver, args.steps)
                 cells.append(f"{med:7.0f} ({p90:6.0f})")
                 slack.append(str(ns))
             print(f"{task:9s} {strategy:18s} {cells[0]:>16s} {cells[1]:>16s}  {'/'.join(slack)} {label}")

@@ -3,11 +3,11 @@
 One control step (period ``dt``, seconds) solves, over the velocities ``qdot`` (rad/s) of
 the joints the controller believes are working,
 
-    minimise    1/2 ||qdot||^2 + c^T qdot  [- (k/dt) t + eps/2 t^2]     (strategy terms)
+    minimise    1/2 ||qdot||^2 + c^T qdot  [- k delta + eps/2 delta^2]  (strategy terms)
     subject to  J qdot = v                                            (task, strict)
                 lb <= qdot <= ub                                      (velocity and position limits)
                 G qdot <= h                                           (floor avoidance, mink)
-                [phi_i + dt g_i . qdot >= t  for all i]               (epigraph strategies)
+                [phi_i + dt g_i . qdot >= phi_min + dt delta  for all i]  (epigraph strategies)
 
 where ``J`` is the scaled task Jacobian of the working joints and ``v = S [v_target + K_p e_p;
 omega_target + K_o e_o]`` the desired task velocity (``e_p`` position error in metres,
@@ -43,8 +43,9 @@ Strategies (one class each, one hook :meth:`Strategy.qp_terms`):
 ======================  ===========================================================
 
 Gradient strategies add ``c = -k g`` (so the null-space part is ``k P g``); epigraph
-strategies use the objective ``-(k/dt) t``, which gives the same step size ``k`` when a
-single constraint is active.
+strategies maximise ``t = phi_min + dt delta`` over the linearised measures, i.e. the rate
+``delta`` (1/s) at which the worst case improves, with the objective ``-k delta``; with a
+single active constraint this gives the same step ``k g`` as gradient ascent.
 """
 
 from __future__ import annotations
@@ -83,6 +84,12 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 SOLVERS: tuple[str, ...] = ("daqp", "osqp")
+
+EPIGRAPH_REGULARIZATION = 1e-2
+"""Quadratic weight on the epigraph rate variable (keeps the QP strictly convex)."""
+
+EPIGRAPH_RATE_BOUND = 1e3
+"""Bound (1/s) on the epigraph rate variable ``delta``."""
 
 
 # ---------------------------------------------------------------------- configuration
@@ -148,8 +155,7 @@ class ControllerConfig:
 
 
 # ---------------------------------------------------------------------- strategies
-@dataclass(frozen=True)
-class StrategyContext:
+class StrategyContext(NamedTuple):
     """What a strategy sees at one control step (over the working joints only).
 
     Attributes:
@@ -179,8 +185,8 @@ class StrategyTerms(NamedTuple):
         linear: ``(n_w,)`` linear cost ``c`` (``-k g`` for gradient ascent on ``g``).
         epigraph_phi: ``(r,)`` current values ``phi_i`` for an epigraph (maximin) term, or None.
         epigraph_grad: ``(r, n_w)`` their gradients ``g_i``.
-        epigraph_gain: ``k``; the objective gets ``-(k/dt) t``.
-        epigraph_cap: upper bound of ``t - min_i phi_i`` (improvement per step).
+        epigraph_gain: ``k``; the objective gets ``-k delta``.
+        epigraph_cap: upper bound of ``t - min_i phi_i = dt delta`` (improvement per step).
     """
 
     linear: FloatArray
@@ -422,12 +428,11 @@ def make_strategy(name: str) -> Strategy:
 
 
 # ---------------------------------------------------------------------- QP build / solve
-@dataclass(frozen=True)
-class ControlProblem:
+class ControlProblem(NamedTuple):
     """An inspectable QP ``min 1/2 x^T P x + q^T x  s.t.  G x <= h, A x = b, lb <= x <= ub``.
 
     The first ``n_qdot`` variables are the working joints' velocities; an epigraph
-    problem has one more variable ``t``.
+    problem has one more variable ``delta``, the improvement rate of the worst case (1/s).
 
     Attributes:
         kind: ``"task"`` (strict task equality) or ``"slack"`` (least-squares fallback).
@@ -486,18 +491,23 @@ def build_control_problem(
         return ControlProblem(P, terms.linear.copy(), G, h, J, v, lb, ub, n, "task")
     phi, gphi = terms.epigraph_phi, terms.epigraph_grad
     assert gphi is not None
+    # Epigraph in rate form: t = phi_min + dt * delta, delta the worst case's improvement
+    # rate (1/s). phi_i + dt g_i . qdot >= t  <=>  -g_i . qdot + delta <= (phi_i - phi_min)/dt,
+    # and -(k/dt) t = const - k delta. This keeps every entry O(1) (well scaled for OSQP too).
+    phi_min = float(np.min(phi))
     P = np.eye(n + 1)
-    P[n, n] = 1e-3  # keeps the dense QP strictly convex; t is bounded by the epigraph rows
-    q = np.concatenate([terms.linear, [-terms.epigraph_gain / dt]])
-    # phi_i + dt g_i . qdot >= t   <=>   -dt g_i . qdot + t <= phi_i
-    G_epi = np.hstack([-dt * gphi, np.ones((phi.size, 1))])
+    P[n, n] = EPIGRAPH_REGULARIZATION
+    q = np.concatenate([terms.linear, [-terms.epigraph_gain]])
+    G_epi = np.hstack([-gphi, np.ones((phi.size, 1))])
+    h_epi = (phi - phi_min) / dt
     G_l, h_l = _stack_ineq(G_lim, h_lim, 1)
     G = G_epi if G_l is None else np.vstack([G_epi, G_l])
-    h = phi.copy() if h_l is None else np.concatenate([phi, h_l])
+    h = h_epi if h_l is None else np.concatenate([h_epi, h_l])
     A = np.hstack([J, np.zeros((m, 1))])
-    big = 1e6
-    t_hi = float(np.min(phi)) + terms.epigraph_cap if math.isfinite(terms.epigraph_cap) else big
-    return ControlProblem(P, q, G, h, A, v, np.append(lb, -big), np.append(ub, t_hi), n, "task")
+    d_hi = terms.epigraph_cap / dt if math.isfinite(terms.epigraph_cap) else EPIGRAPH_RATE_BOUND
+    return ControlProblem(
+        P, q, G, h, A, v, np.append(lb, -EPIGRAPH_RATE_BOUND), np.append(ub, min(d_hi, EPIGRAPH_RATE_BOUND)), n, "task"
+    )
 
 
 def build_slack_problem(
@@ -524,10 +534,18 @@ def solve_control_problem(
 ) -> FloatArray | None:
     """Solve with qpsolvers; returns ``x`` or None when the solver found no solution."""
     kwargs: dict[str, object] = {}
+    qp = problem.as_qpsolvers()
     if solver == "osqp":
         kwargs = {"eps_abs": 1e-7, "eps_rel": 1e-7, "polish": True, "max_iter": 8000}
+        from scipy import sparse
+
+        qp = qpsolvers.Problem(
+            sparse.csc_matrix(problem.P), problem.q,
+            None if problem.G is None else sparse.csc_matrix(problem.G), problem.h,
+            None if problem.A is None else sparse.csc_matrix(problem.A), problem.b, problem.lb, problem.ub,
+        )
     try:
-        sol = qpsolvers.solve_problem(problem.as_qpsolvers(), solver=solver, initvals=initvals, **kwargs)
+        sol = qpsolvers.solve_problem(qp, solver=solver, initvals=initvals, **kwargs)
     except Exception:  # solver-side failure counts as "no solution"
         return None
     if not sol.found or sol.x is None or not np.all(np.isfinite(sol.x)):
@@ -617,6 +635,14 @@ class FaultTolerantController:
         self._dofs_w = self.kinematics.dof_ids[self._idx]
         self._qpos_w = self.kinematics.qpos_ids[self._idx]
         self._full = bool(self._idx.size == self.kinematics.n)
+        rng = self.kinematics.range[self._idx]
+        big = 1e9  # unlimited joints: (lo - q) g is clipped to the speed limit anyway
+        self._lo_w = np.where(np.isfinite(rng[:, 0]), rng[:, 0], -big)
+        self._hi_w = np.where(np.isfinite(rng[:, 1]), rng[:, 1], big)
+        self._vmax_w = self.velocity_limits[self._idx]
+        self._weights_w = self.weights[self._idx]
+        self._quat = np.empty(4)
+        self._ns = types.SimpleNamespace(data=None)
 
     def _structural(self) -> tuple[int, ...]:
         key = self.working.tobytes()
@@ -682,9 +708,9 @@ class FaultTolerantController:
         v6 = self._v6
         v6[:3] = target_vel + self.config.position_gain * e_p
         v6[3:] = target_angvel + self.config.orientation_gain * e_o
-        v = v6[self._rows] * self._row_scale
-        ori = float(np.linalg.norm(e_o)) if self.kinematics.task.has_orientation else float("nan")
-        return v, float(np.linalg.norm(e_p)), ori
+        v = v6[self.kinematics._row_sel] * self._row_scale
+        ori = math.sqrt(e_o @ e_o) if self.kinematics.task.has_orientation else float("nan")
+        return v, math.sqrt(e_p @ e_p), ori
 
     def step(
         self,
@@ -700,13 +726,14 @@ class FaultTolerantController:
         dt = cfg.dt
         n = kin.n
         idx = self._idx
-        pos, R = data.site_xpos[kin.site_id], data.site_xmat[kin.site_id]
-        quat = np.empty(4)
-        mujoco.mju_mat2Quat(quat, R)
-        v, pos_err, ori_err = self.desired_task_velocity(pos, quat, target_pos, target_quat, target_vel, target_angvel)
+        quat = self._quat
+        mujoco.mju_mat2Quat(quat, data.site_xmat[kin.site_id])
+        v, pos_err, ori_err = self.desired_task_velocity(
+            data.site_xpos[kin.site_id], quat, target_pos, target_quat, target_vel, target_angvel
+        )
 
         J6 = kin.spatial_jacobian(data)
-        J_all = J6[self._rows] * self._row_scale[:, None]
+        J_all = J6[kin._row_sel] * kin._row_scale_j
         J = J_all if self._full else J_all[:, idx]
         strat = self.strategy
         grad: FaultToleranceGradient | None = None
@@ -715,7 +742,7 @@ class FaultTolerantController:
             H_all = kin.task_hessian(J6)
             H = H_all if self._full else H_all[idx][:, :, idx]
             grad = gradient_unchecked(J, H)
-            ctx = StrategyContext(grad, dt, cfg.gain, cfg.softmin_beta, self.weights[idx], protect, cfg.secondary_speed)
+            ctx = StrategyContext(grad, dt, cfg.gain, cfg.softmin_beta, self._weights_w, protect, cfg.secondary_speed)
             if isinstance(strat, PairwiseMaximin):
                 terms = strat.qp_terms_with_hessian(ctx, H)
             else:
@@ -726,22 +753,23 @@ class FaultTolerantController:
             terms = StrategyTerms(np.zeros(idx.size))
 
         q = data.qpos[self._qpos_w]
-        lo, hi = kin.range[idx, 0], kin.range[idx, 1]
-        vmax = self.velocity_limits[idx]
+        vmax = self._vmax_w
         g = cfg.limit_gain / dt
         # mink ConfigurationLimit as box bounds, clipped to the speed limits; outside the
-        # range both bounds point back inside.
-        with np.errstate(invalid="ignore"):
-            lb = np.clip(g * (lo - q), -vmax, vmax)
-            ub = np.clip(g * (hi - q), -vmax, vmax)
-        lb = np.where(np.isfinite(lb), lb, -vmax)
-        ub = np.where(np.isfinite(ub), ub, vmax)
+        # range both bounds point back inside (unlimited joints: the speed limit alone).
+        lb = self._lo_w - q
+        lb *= g
+        np.clip(lb, -vmax, vmax, out=lb)
+        ub = self._hi_w - q
+        ub *= g
+        np.clip(ub, -vmax, vmax, out=ub)
 
         G_lim = h_lim = None
         if self._floor is not None:
-            cons = self._floor.compute_qp_inequalities(types.SimpleNamespace(data=data), dt)  # type: ignore[attr-defined]
-            active = np.isfinite(cons.h)
-            if np.any(active):
+            self._ns.data = data
+            cons = self._floor.compute_qp_inequalities(self._ns, dt)  # type: ignore[attr-defined]
+            active = cons.h < np.inf
+            if active.any():
                 G_lim = cons.G[active][:, self._dofs_w]
                 h_lim = cons.h[active]
 
@@ -752,8 +780,8 @@ class FaultTolerantController:
             init = self._prev if (self._prev is not None and self._prev.size == prob.P.shape[0]) else None
             x = solve_control_problem(prob, cfg.solver, init)
             if x is not None:
-                res = np.linalg.norm(J @ x[: idx.size] - v)
-                if res > 1e-6 * (1.0 + np.linalg.norm(v)):
+                e = J @ x[: idx.size] - v
+                if math.sqrt(e @ e) > 1e-6 * (1.0 + math.sqrt(v @ v)):
                     x = None
             if x is not None:
                 self._prev = x

@@ -253,6 +253,11 @@ class ArmKinematics:
         rows = np.asarray(self.task.rows)
         self._rows = rows
         self._row_scale: FloatArray = np.where(rows < 3, 1.0 / self.scale, 1.0)
+        self._row_scale_j: FloatArray = self._row_scale[:, None]
+        self._row_scale_h: FloatArray = self._row_scale[None, :, None]
+        contiguous = bool(np.all(np.diff(rows) == 1))
+        # a slice (a view, no copy) when the rows are contiguous (pose, position, planar-xy)
+        self._row_sel: slice | NDArray[np.int64] = slice(int(rows[0]), int(rows[-1]) + 1) if contiguous else rows
         # scratch buffers
         self._jac = np.zeros((6, model.nv))
         self._skew_a = np.zeros((n, 3, 3))
@@ -320,7 +325,7 @@ class ArmKinematics:
     def jacobian(self, data: mujoco.MjData) -> FloatArray:
         """Scaled ``(m, n)`` task Jacobian at the state held in ``data``."""
         J6 = self.spatial_jacobian(data)
-        return J6[self._rows] * self._row_scale[:, None]
+        return J6[self._row_sel] * self._row_scale_j
 
     def spatial_hessian(self, J6: FloatArray) -> FloatArray:
         """Analytic kinematic Hessian ``(n, 6, n)`` of the unscaled spatial Jacobian ``J6``
@@ -339,14 +344,15 @@ class ArmKinematics:
         anc_w = Sa @ Jw  # z_k x Jw_c
         other_v = Sb @ Jw  # Jv_k x Jw_c = -(Jw_c x Jv_k)
         H = self._H6
-        np.copyto(H[:, :3, :], np.where(self._anc_b, anc_v, -other_v))
+        np.negative(other_v, out=other_v)
+        np.copyto(H[:, :3, :], np.where(self._anc_b, anc_v, other_v))
         np.copyto(H[:, 3:, :], np.where(self._anc_b, anc_w, 0.0))
         return H.copy()
 
     def task_hessian(self, J6: FloatArray) -> FloatArray:
-        """Analytic Hessian ``(n, m, n)`` of the scaled task Jacobian."""
-        H6 = self.spatial_hessian(J6)
-        return H6[:, self._rows, :] * self._row_scale[None, :, None]
+        """Analytic Hessian ``(n, m, n)`` of the scaled task Jacobian (a new array)."""
+        self.spatial_hessian(J6)
+        return self._H6[:, self._row_sel, :] * self._row_scale_h
 
     def evaluate(self, q: ArrayLike, *, hessian: bool = True, method: Literal["analytic", "fd"] = "analytic") -> KinematicState:
         """Task Jacobian (and Hessian) at configuration ``q`` (length ``n``), computed on
@@ -361,7 +367,7 @@ class ArmKinematics:
         d.qpos[:] = self.model.qpos0
         self.set_q(d, qq)
         J6 = self.spatial_jacobian(d).copy()
-        J = J6[self._rows] * self._row_scale[:, None]
+        J = J6[self._row_sel] * self._row_scale_j
         if not hessian:
             return KinematicState(J, None)
         if method == "analytic":

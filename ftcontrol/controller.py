@@ -494,20 +494,35 @@ def build_control_problem(
     # Epigraph in rate form: t = phi_min + dt * delta, delta the worst case's improvement
     # rate (1/s). phi_i + dt g_i . qdot >= t  <=>  -g_i . qdot + delta <= (phi_i - phi_min)/dt,
     # and -(k/dt) t = const - k delta. This keeps every entry O(1) (well scaled for OSQP too).
-    phi_min = float(np.min(phi))
-    P = np.eye(n + 1)
+    phi_min = float(phi.min())
+    r = phi.size
+    n1 = n + 1
+    P = np.eye(n1)
     P[n, n] = EPIGRAPH_REGULARIZATION
-    q = np.concatenate([terms.linear, [-terms.epigraph_gain]])
-    G_epi = np.hstack([-gphi, np.ones((phi.size, 1))])
-    h_epi = (phi - phi_min) / dt
-    G_l, h_l = _stack_ineq(G_lim, h_lim, 1)
-    G = G_epi if G_l is None else np.vstack([G_epi, G_l])
-    h = h_epi if h_l is None else np.concatenate([h_epi, h_l])
-    A = np.hstack([J, np.zeros((m, 1))])
+    q = np.empty(n1)
+    q[:n] = terms.linear
+    q[n] = -terms.epigraph_gain
+    n_lim = 0 if G_lim is None else G_lim.shape[0]
+    G = np.zeros((r + n_lim, n1))
+    h = np.empty(r + n_lim)
+    np.negative(gphi, out=G[:r, :n])
+    G[:r, n] = 1.0
+    np.subtract(phi, phi_min, out=h[:r])
+    h[:r] /= dt
+    if n_lim:
+        assert G_lim is not None and h_lim is not None
+        G[r:, :n] = G_lim
+        h[r:] = h_lim
+    A = np.zeros((m, n1))
+    A[:, :n] = J
     d_hi = terms.epigraph_cap / dt if math.isfinite(terms.epigraph_cap) else EPIGRAPH_RATE_BOUND
-    return ControlProblem(
-        P, q, G, h, A, v, np.append(lb, -EPIGRAPH_RATE_BOUND), np.append(ub, min(d_hi, EPIGRAPH_RATE_BOUND)), n, "task"
-    )
+    lb1 = np.empty(n1)
+    lb1[:n] = lb
+    lb1[n] = -EPIGRAPH_RATE_BOUND
+    ub1 = np.empty(n1)
+    ub1[:n] = ub
+    ub1[n] = min(d_hi, EPIGRAPH_RATE_BOUND)
+    return ControlProblem(P, q, G, h, A, v, lb1, ub1, n, "task")
 
 
 def build_slack_problem(

@@ -36,6 +36,11 @@ __all__ = ["ArmKinematics", "KinematicState", "Task", "load_model", "TASK_ROW_NA
 
 FloatArray = NDArray[np.float64]
 
+# skew-symmetric fill of [a]x for a = (J6 rows 3..5) and (rows 0..2), see spatial_hessian
+_SKEW_POS = np.array([1, 2, 3, 5, 6, 7])
+_SKEW_ROWS = np.array([5, 4, 5, 3, 4, 3, 2, 1, 2, 0, 1, 0])
+_SKEW_SIGN = np.array([-1.0, 1.0, 1.0, -1.0, -1.0, 1.0] * 2)[:, None]
+
 TASK_ROW_NAMES: tuple[str, ...] = ("x", "y", "z", "rx", "ry", "rz")
 """Names of the six spatial rows: linear x, y, z, angular x, y, z (world frame)."""
 
@@ -236,6 +241,7 @@ class ArmKinematics:
                 parent = int(model.dof_parentid[parent])
         self._ancestor = anc
         self._anc_b = anc[:, None, :]
+        self._anc_f = self._anc_b.astype(np.float64)
 
         self.range: FloatArray = np.where(
             model.jnt_limited[self.joint_ids][:, None].astype(bool),
@@ -260,8 +266,8 @@ class ArmKinematics:
         self._row_sel: slice | NDArray[np.int64] = slice(int(rows[0]), int(rows[-1]) + 1) if contiguous else rows
         # scratch buffers
         self._jac = np.zeros((6, model.nv))
-        self._skew_a = np.zeros((n, 3, 3))
-        self._skew_b = np.zeros((n, 3, 3))
+        self._skew = np.zeros((2, n, 3, 3))
+        self._jvw = np.zeros((3, 2 * n))
         self._H6 = np.zeros((n, 6, n))
 
     # ------------------------------------------------------------------ geometry
@@ -330,23 +336,20 @@ class ArmKinematics:
     def spatial_hessian(self, J6: FloatArray) -> FloatArray:
         """Analytic kinematic Hessian ``(n, 6, n)`` of the unscaled spatial Jacobian ``J6``
         (``H6[k] = dJ6/dq_k``) from the tree formulas in the module docstring."""
-        Jv, Jw = J6[:3], J6[3:]
-        Sa, Sb = self._skew_a, self._skew_b
-        # Sa[k] = [z_k]x (zero for slides since Jw_k = 0); Sb[k] = [Jv_k]x
-        for S, V in ((Sa, Jw), (Sb, Jv)):
-            S[:, 0, 1] = -V[2]
-            S[:, 0, 2] = V[1]
-            S[:, 1, 0] = V[2]
-            S[:, 1, 2] = -V[0]
-            S[:, 2, 0] = -V[1]
-            S[:, 2, 1] = V[0]
-        anc_v = Sa @ Jv  # (n, 3, n): z_k x Jv_c
-        anc_w = Sa @ Jw  # z_k x Jw_c
-        other_v = Sb @ Jw  # Jv_k x Jw_c = -(Jw_c x Jv_k)
+        n = self.n
+        # S[0, k] = [z_k]x (zero for slides since Jw_k = 0), S[1, k] = [Jv_k]x, filled in one
+        # fancy assignment: entries (0,1),(0,2),(1,0),(1,2),(2,0),(2,1) = -c, b, c, -a, -b, a.
+        S = self._skew
+        S.reshape(2, n, 9)[:, :, _SKEW_POS] = (J6[_SKEW_ROWS] * _SKEW_SIGN).reshape(2, 6, n).transpose(0, 2, 1)
+        Jvw = self._jvw
+        Jvw[:, :n] = J6[:3]
+        Jvw[:, n:] = J6[3:]
+        anc = S[0] @ Jvw  # (n, 3, 2n): [z_k x Jv_c | z_k x Jw_c]
+        other_v = S[1] @ J6[3:]  # Jv_k x Jw_c = -(Jw_c x Jv_k)
         H = self._H6
-        np.negative(other_v, out=other_v)
-        np.copyto(H[:, :3, :], np.where(self._anc_b, anc_v, other_v))
-        np.copyto(H[:, 3:, :], np.where(self._anc_b, anc_w, 0.0))
+        np.subtract(0.0, other_v, out=H[:, :3, :])
+        np.copyto(H[:, :3, :], anc[:, :, :n], where=self._anc_b)
+        np.multiply(anc[:, :, n:], self._anc_f, out=H[:, 3:, :])
         return H.copy()
 
     def task_hessian(self, J6: FloatArray) -> FloatArray:

@@ -490,6 +490,9 @@ def _execute_local(path: str, cells: list[Cell], workers: int, on_row: Callable[
             on_row(run_cell(path, c))
         return
     ctx = multiprocessing.get_context("spawn")
+    # one BLAS thread per worker: the matrices are tiny and K workers already fill K cores
+    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(var, "1")
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
     try:
         pending = {pool.submit(_run_cell_payload, (path, asdict(c))) for c in cells}

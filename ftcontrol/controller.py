@@ -100,8 +100,10 @@ class ControllerConfig:
     Attributes:
         strategy: redundancy-resolution strategy name (see :data:`STRATEGIES`).
         rate: control rate in Hz.
-        solver: QP backend for qpsolvers: ``daqp`` (default, dense active set) or ``osqp``
-            (warm-started from the previous step's solution).
+        solver: QP backend: ``daqp`` (default, dense active set, through qpsolvers) or
+            ``osqp`` (one :class:`WarmOSQP` solver kept warm across steps: factorisation and
+            iterates reused; :func:`solve_control_problem` solves the same problems through
+            qpsolvers).
         position_gain: ``K_p`` in 1/s on the position error.
         orientation_gain: ``K_o`` in 1/s on the orientation error.
         gain: ``k``, secondary-objective gain (rad/s per unit gradient).
@@ -568,6 +570,80 @@ def solve_control_problem(
     return np.asarray(sol.x, dtype=np.float64)
 
 
+class WarmOSQP:
+    """OSQP kept warm across control steps: one solver object whose factorisation and
+    last primal/dual iterates are reused while the problem's shape stays the same.
+
+    The QP is passed to OSQP as ``min 1/2 x^T P x + q^T x  s.t.  l <= C x <= u`` with
+    ``C = [A; G; I]``, stored with a dense sparsity pattern so that every step is an
+    ``update`` of the values (``Px``, ``Ax``, ``q``, ``l``, ``u``), not a new ``setup``.
+    """
+
+    SETTINGS: ClassVar[dict[str, object]] = {
+        "eps_abs": 1e-7, "eps_rel": 1e-7, "polish": True, "max_iter": 8000, "verbose": False,
+    }
+
+    def __init__(self) -> None:
+        self._key: tuple[int, int] | None = None
+        self._solver: object | None = None
+        self.setups = 0
+
+    @staticmethod
+    def _stack(problem: ControlProblem) -> tuple[FloatArray, FloatArray, FloatArray]:
+        n = problem.P.shape[0]
+        blocks, lo, hi = [], [], []
+        if problem.A is not None:
+            blocks.append(problem.A)
+            lo.append(problem.b)
+            hi.append(problem.b)
+        if problem.G is not None:
+            blocks.append(problem.G)
+            lo.append(np.full(problem.G.shape[0], -np.inf))
+            hi.append(problem.h)
+        blocks.append(np.eye(n))
+        lo.append(problem.lb)
+        hi.append(problem.ub)
+        return np.vstack(blocks), np.concatenate(lo), np.concatenate(hi)
+
+    def solve(self, problem: ControlProblem) -> FloatArray | None:
+        """Solve ``problem`` warm-started from the previous one; None if not solved."""
+        import osqp
+        from scipy import sparse
+
+        C, lo, hi = self._stack(problem)
+        n = problem.P.shape[0]
+        key = (n, C.shape[0])
+        rows, cols = self._triu_cm(n)
+        Px = problem.P[rows, cols]
+        Ax = C.T.ravel()  # column-major values of the dense pattern
+        if key != self._key:
+            Pc = sparse.csc_matrix((Px, rows, np.concatenate([[0], np.cumsum(np.arange(1, n + 1))])), shape=(n, n))
+            r = C.shape[0]
+            Ac = sparse.csc_matrix((Ax, np.tile(np.arange(r), n), np.arange(0, r * n + 1, r)), shape=(r, n))
+            solver = osqp.OSQP()
+            solver.setup(Pc, problem.q, Ac, lo, hi, **self.SETTINGS)
+            self._solver, self._key = solver, key
+            self.setups += 1
+        else:
+            assert self._solver is not None
+            self._solver.update(q=problem.q, l=lo, u=hi, Px=Px, Ax=Ax)  # type: ignore[attr-defined]
+        res = self._solver.solve(raise_error=False)  # type: ignore[attr-defined]
+        if res.info.status_val != osqp.SolverStatus.OSQP_SOLVED or res.x is None or not np.all(np.isfinite(res.x)):
+            self._key = None  # start afresh next time
+            return None
+        return np.asarray(res.x, dtype=np.float64)
+
+    _triu_cache: ClassVar[dict[int, tuple[NDArray[np.int64], NDArray[np.int64]]]] = {}
+
+    @classmethod
+    def _triu_cm(cls, n: int) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+        """Row and column indices of the upper triangle in column-major (CSC) order."""
+        if n not in cls._triu_cache:
+            cols, rows = np.tril_indices(n)  # (col, row) pairs with row <= col, column by column
+            cls._triu_cache[n] = (rows, cols)
+        return cls._triu_cache[n]
+
+
 # ---------------------------------------------------------------------- the controller
 class ControlOutput(NamedTuple):
     """Result of one control step.
@@ -636,7 +712,6 @@ class FaultTolerantController:
         self._row_scale = kin._row_scale
         self._lin = np.asarray(kin.task.linear_rows)
         self._ang = np.asarray(kin.task.angular_rows)
-        self._prev: FloatArray | None = None
         self._floor = self._make_floor_limit()
         self._v6 = np.zeros(6)
         self._structural_cache: dict[bytes, tuple[int, ...]] = {}
@@ -658,6 +733,8 @@ class FaultTolerantController:
         self._weights_w = self.weights[self._idx]
         self._quat = np.empty(4)
         self._ns = types.SimpleNamespace(data=None)
+        self._osqp_task = WarmOSQP()
+        self._osqp_slack = WarmOSQP()
 
     def _structural(self) -> tuple[int, ...]:
         key = self.working.tobytes()
@@ -709,7 +786,6 @@ class FaultTolerantController:
     def mark_locked(self, index: int) -> None:
         """Tell the controller that joint ``index`` is locked: it is excluded from now on."""
         self.working[index] = False
-        self._prev = None
         self._update_sets()
 
     # ------------------------------------------------------------------ one step
@@ -783,29 +859,34 @@ class FaultTolerantController:
         if self._floor is not None:
             self._ns.data = data
             cons = self._floor.compute_qp_inequalities(self._ns, dt)  # type: ignore[attr-defined]
-            active = cons.h < np.inf
-            if active.any():
-                G_lim = cons.G[active][:, self._dofs_w]
-                h_lim = cons.h[active]
+            if cfg.solver == "osqp":  # constant shape keeps the warm solver's factorisation
+                G_lim = cons.G[:, self._dofs_w]
+                h_lim = np.minimum(cons.h, 1e30)
+            else:
+                active = cons.h < np.inf
+                if active.any():
+                    G_lim = cons.G[active][:, self._dofs_w]
+                    h_lim = cons.h[active]
 
         x: FloatArray | None = None
         slack = False
         if idx.size >= kin.m and ft.rank == kin.m:
             prob = build_control_problem(J, v, lb, ub, terms, dt, G_lim, h_lim)
-            init = self._prev if (self._prev is not None and self._prev.size == prob.P.shape[0]) else None
-            x = solve_control_problem(prob, cfg.solver, init)
+            if cfg.solver == "osqp":
+                x = self._osqp_task.solve(prob)
+            else:
+                x = solve_control_problem(prob, cfg.solver)
             if x is not None:
                 e = J @ x[: idx.size] - v
                 if math.sqrt(e @ e) > 1e-6 * (1.0 + math.sqrt(v @ v)):
                     x = None
-            if x is not None:
-                self._prev = x
         if x is None:
             slack = True
             self.slack_solves += 1
-            self._prev = None
             prob = build_slack_problem(J, v, lb, ub, cfg.slack_weight, cfg.damping, G_lim, h_lim)
-            x = solve_control_problem(prob, cfg.solver)
+            x = self._osqp_slack.solve(prob) if cfg.solver == "osqp" else solve_control_problem(prob, cfg.solver)
+            if x is None and cfg.solver == "osqp":
+                x = solve_control_problem(prob, "daqp")
             if x is None:
                 x = np.clip(np.zeros(idx.size), lb, ub)
         qdot = np.zeros(n)

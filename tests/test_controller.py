@@ -19,6 +19,7 @@ from ftcontrol.controller import (
     FaultTolerantController,
     StrategyContext,
     StrategyTerms,
+    WarmOSQP,
     build_control_problem,
     build_slack_problem,
     make_strategy,
@@ -461,3 +462,27 @@ def test_bad_controller_arguments_raise_input_error() -> None:
         FaultTolerantController(kin, cfg(), np.ones(2))
     with pytest.raises(InputError):
         FaultTolerantController(kin, cfg(weights=(1.0, 1.0)), np.ones(3))
+
+
+def test_warm_osqp_matches_daqp_and_stays_warm() -> None:
+    """The persistent OSQP solver gives the daqp solution step after step, and a sequence
+    of problems of one shape costs a single setup (the solver is kept warm)."""
+    kin = kinematics("kuka_iiwa14.xml", "pose")
+    rng = np.random.default_rng(11)
+    q = random_q(kin, rng)
+    warm = WarmOSQP()
+    strategy = make_strategy("relative-maximin")
+    vmax = np.full(kin.n, 1.5)
+    for step in range(20):
+        st = kin.evaluate(q)
+        assert st.H is not None
+        g = fault_tolerance_gradient(st.J, st.H)
+        ctx = StrategyContext(g, 0.01, 5.0, 20.0, np.ones(kin.n), np.ones(kin.n, dtype=bool), 0.5)
+        v = rng.normal(scale=0.05, size=kin.m)
+        prob = build_control_problem(st.J, v, -vmax, vmax, strategy.qp_terms(ctx), 0.01)
+        x_osqp = warm.solve(prob)
+        x_daqp = solve_control_problem(prob, "daqp")
+        assert x_osqp is not None and x_daqp is not None
+        assert np.allclose(x_osqp, x_daqp, atol=1e-5), step
+        q = q + 0.01 * x_daqp[: kin.n]
+    assert warm.setups == 1

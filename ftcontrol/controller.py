@@ -52,6 +52,7 @@ from __future__ import annotations
 
 import math
 import types
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import ClassVar, NamedTuple
@@ -553,7 +554,7 @@ def solve_control_problem(
     kwargs: dict[str, object] = {}
     qp = problem.as_qpsolvers()
     if solver == "osqp":
-        kwargs = {"eps_abs": 1e-7, "eps_rel": 1e-7, "polish": True, "max_iter": 8000}
+        kwargs = {"eps_abs": 1e-7, "eps_rel": 1e-7, "polishing": True, "max_iter": 8000}
         from scipy import sparse
 
         qp = qpsolvers.Problem(
@@ -562,7 +563,11 @@ def solve_control_problem(
             None if problem.A is None else sparse.csc_matrix(problem.A), problem.b, problem.lb, problem.ub,
         )
     try:
-        sol = qpsolvers.solve_problem(qp, solver=solver, initvals=initvals, **kwargs)
+        with warnings.catch_warnings():
+            # osqp >= 1.0 warns that solve()'s raise_error default will change; qpsolvers
+            # checks the status itself
+            warnings.filterwarnings("ignore", message="The default value of raise_error", category=PendingDeprecationWarning)
+            sol = qpsolvers.solve_problem(qp, solver=solver, initvals=initvals, **kwargs)
     except Exception:  # solver-side failure counts as "no solution"
         return None
     if not sol.found or sol.x is None or not np.all(np.isfinite(sol.x)):
@@ -580,7 +585,7 @@ class WarmOSQP:
     """
 
     SETTINGS: ClassVar[dict[str, object]] = {
-        "eps_abs": 1e-7, "eps_rel": 1e-7, "polish": True, "max_iter": 8000, "verbose": False,
+        "eps_abs": 1e-7, "eps_rel": 1e-7, "polishing": True, "max_iter": 8000, "verbose": False,
     }
 
     def __init__(self) -> None:

@@ -56,6 +56,7 @@ import numpy as np
 
 from .controller import STRATEGIES
 from .errors import InputError, ScenarioError
+from .summary import csv_value
 from .scenario import Scenario, load_scenario
 
 __all__ = [
@@ -272,14 +273,6 @@ def _run_cell_payload(payload: tuple[str, dict[str, Any]]) -> dict[str, Any]:
 
 
 # ---------------------------------------------------------------------------- csv
-def _csv_value(v: Any) -> str:
-    if v is None:
-        return ""
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, float):
-        return repr(v) if math.isfinite(v) else ""
-    return str(v)
 
 
 def read_results(path: Path) -> list[dict[str, str]]:
@@ -319,7 +312,7 @@ class _ResultsWriter:
             self.fh.flush()
 
     def write(self, row: dict[str, Any]) -> None:
-        self.w.writerow([_csv_value(row.get(k)) for k in ALL_COLUMNS])
+        self.w.writerow([csv_value(row.get(k)) for k in ALL_COLUMNS])
         self.fh.flush()
         os.fsync(self.fh.fileno())
 

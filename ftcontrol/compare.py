@@ -34,6 +34,7 @@ import numpy as np
 
 from .controller import STRATEGIES
 from .errors import InputError, ScenarioError
+from .summary import csv_value
 from .scenario import Scenario, load_scenario
 
 __all__ = [
@@ -164,23 +165,13 @@ def _cell(v: Any) -> str:
     return str(v)
 
 
-def _csv_value(v: Any) -> str:
-    if v is None:
-        return ""
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, float):
-        return repr(v)
-    return str(v)
-
-
 def _write_tables(out_dir: Path, rows: list[dict[str, Any]], title: str) -> tuple[Path, Path]:
     keys = [k for k, _ in COLUMNS]
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(keys)
     for r in rows:
-        w.writerow([_csv_value(r[k]) for k in keys])
+        w.writerow([csv_value(r[k]) for k in keys])
     csv_path = out_dir / "summary.csv"
     csv_path.write_text(buf.getvalue(), encoding="utf-8")
     heads = [h for _, h in COLUMNS]

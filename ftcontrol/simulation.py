@@ -36,7 +36,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .controller import ControllerConfig, FaultTolerantController, make_strategy
-from .errors import JointError, ModelError, ScenarioError
+from .errors import InputError, ModelError, ScenarioError
 from .kinematics import ArmKinematics, load_model
 from .measures import fault_tolerance
 from .paths import Path as TargetPath
@@ -362,18 +362,13 @@ def build_simulation(sc: Scenario, *, strategy: str | None = None) -> Simulation
     """
     src = sc.source
     mpath = sc.model_path
+    if not mpath.is_file():
+        raise ScenarioError(f"model file {mpath} does not exist", source=src, field="[model].path")
     base_model = load_model(mpath)
     try:
         kin0 = ArmKinematics(base_model, sc.model.site, sc.model.task, sc.model.scale, sc.model.joints)
-    except (ModelError, JointError) as exc:
-        fld = "[model].site" if "site" in str(exc) and "joint" not in exc.detail.split()[0] else "[model].joints"
-        raise type(exc)(exc.detail, source=src, field=fld) from None
-    except Exception as exc:
-        from .errors import InputError
-
-        if isinstance(exc, InputError):
-            raise InputError(exc.detail, source=src, field=f"[model].{exc.field or 'task'}") from None
-        raise
+    except InputError as exc:
+        raise type(exc)(exc.detail, source=src, field=f"[model].{exc.field or 'path'}") from None
     model = _compile_with_brakes(mpath, kin0.joint_names, float(base_model.opt.timestep))
     kin = ArmKinematics(model, sc.model.site, sc.model.task, sc.model.scale, list(kin0.joint_names))
     brake_ids = np.asarray(

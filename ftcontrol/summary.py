@@ -42,7 +42,7 @@ import numpy as np
 
 from .record import RunRecord
 
-__all__ = ["SUMMARY_FORMAT", "summarize", "tracking_stats", "write_json_atomic"]
+__all__ = ["SUMMARY_FORMAT", "csv_value", "summarize", "tracking_stats", "write_json_atomic"]
 
 SUMMARY_FORMAT = "ftcontrol.summary/1"
 
@@ -167,3 +167,15 @@ def write_json_atomic(path: Path, obj: Any) -> None:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+
+
+def csv_value(v: Any) -> str:
+    """One CSV cell: empty for None and non-finite floats, ``true``/``false`` for booleans,
+    ``repr`` for floats (round-trips exactly)."""
+    if v is None:
+        return ""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        return repr(v) if math.isfinite(v) else ""
+    return str(v)

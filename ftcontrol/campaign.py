@@ -86,7 +86,7 @@ METRIC_COLUMNS: tuple[str, ...] = (
     "task_completed",
     "pre_rms_position", "pre_max_position", "pre_rms_orientation", "pre_max_orientation",
     "post_rms_position", "post_max_position", "post_rms_orientation", "post_max_orientation",
-    "min_r_pre_failure", "failed_joint_r_at_failure", "failed_joint_w_at_failure",
+    "min_r_pre_failure", "min_r_at_failure", "failed_joint_r_at_failure", "failed_joint_w_at_failure",
     "final_min_r", "final_w", "locked_drift_max",
     "slack_solves", "joint_limit_steps", "control_steps",
     "tolerance", "orientation_tolerance", "scale",
@@ -636,8 +636,10 @@ class _StrategyStats:
     nominal_completion_rate: float
     median_post_max_mm: float
     p95_post_max_mm: float
+    median_r: float
     worst_r: float
     worst_w: float
+    median_min_r: float
     joint_limit_steps: int
     slack_solves: int
     errors: int
@@ -649,6 +651,7 @@ def _strategy_stats(strategy: str, rows: list[dict[str, str]]) -> _StrategyStats
     post = [_num(r["post_max_position"]) * 1e3 for r in fr]
     rs = [x for x in (_num(r["failed_joint_r_at_failure"]) for r in fr) if math.isfinite(x)]
     ws = [x for x in (_num(r["failed_joint_w_at_failure"]) for r in fr) if math.isfinite(x)]
+    mins = [x for x in (_num(r.get("min_r_at_failure", "")) for r in fr) if math.isfinite(x)]
     return _StrategyStats(
         strategy=strategy,
         failure_cells=len(fr),
@@ -656,8 +659,10 @@ def _strategy_stats(strategy: str, rows: list[dict[str, str]]) -> _StrategyStats
         nominal_completion_rate=sum(_bool(r["task_completed"]) for r in nf) / len(nf) if nf else math.nan,
         median_post_max_mm=_percentile(post, 50),
         p95_post_max_mm=_percentile(post, 95),
+        median_r=_percentile(rs, 50),
         worst_r=min(rs) if rs else math.nan,
         worst_w=min(ws) if ws else math.nan,
+        median_min_r=_percentile(mins, 50),
         joint_limit_steps=int(sum(_num(r["joint_limit_steps"]) for r in rows if r["joint_limit_steps"])),
         slack_solves=int(sum(_num(r["slack_solves"]) for r in rows if r["slack_solves"])),
         errors=sum(1 for r in rows if r.get("error")),
@@ -736,7 +741,8 @@ def _fmt(x: float, digits: int = 3) -> str:
 
 REPORT_HEADINGS: tuple[str, ...] = (
     "rank", "strategy", "failure cells", "completed after failure", "completed, no failure", "median post max err (mm)",
-    "p95 post max err (mm)", "worst r_i at failure", "worst w_i at failure", "joint-limit steps", "slack solves",
+    "p95 post max err (mm)", "median r_i at failure", "worst r_i at failure", "worst w_i at failure",
+    "median min r at failure", "joint-limit steps", "slack solves",
 )
 
 
@@ -813,8 +819,8 @@ def write_report(out_dir: str | Path, *, show: bool = False) -> Path:
         table_rows.append([
             str(i), s, str(st.failure_cells), f"{100 * st.completion_rate:.1f}%" if math.isfinite(st.completion_rate) else "-",
             f"{100 * st.nominal_completion_rate:.0f}%" if math.isfinite(st.nominal_completion_rate) else "-",
-            _fmt(st.median_post_max_mm), _fmt(st.p95_post_max_mm), _fmt(st.worst_r, 4), _fmt(st.worst_w, 4),
-            str(st.joint_limit_steps), str(st.slack_solves),
+            _fmt(st.median_post_max_mm), _fmt(st.p95_post_max_mm), _fmt(st.median_r, 4), _fmt(st.worst_r, 4),
+            _fmt(st.worst_w, 4), _fmt(st.median_min_r, 4), str(st.joint_limit_steps), str(st.slack_solves),
         ])
     heat = []
     for s in strategies:
@@ -834,9 +840,10 @@ def write_report(out_dir: str | Path, *, show: bool = False) -> Path:
         "## Per strategy",
         "",
         "Completion and errors over the cells with a failure; 'completed, no failure' is the "
-        "no-failure cell(s); worst r_i / w_i: minimum over failure cells of the failed joint's "
-        "relative / reduced manipulability just before it locked; joint-limit steps and slack "
-        "solves: totals over all cells.",
+        "no-failure cell(s); median / worst r_i and worst w_i: over failure cells, the failed joint's "
+        "relative / reduced manipulability just before it locked; median min r at failure: the "
+        "worst case over all working joints at that moment (what the maximin strategies raise); "
+        "joint-limit steps and slack solves: totals over all cells.",
         "",
         "| " + " | ".join(REPORT_HEADINGS) + " |",
         "|" + "|".join("---" for _ in REPORT_HEADINGS) + "|",

@@ -15,6 +15,7 @@ Format (all errors in metres / radians, times in seconds; ``null`` where undefin
                                 # orientation error <= orientation_tolerance
       "tolerance": float, "orientation_tolerance": float,
       "min_r_pre_failure": float,          # min over pre-failure steps of min_i r_i
+      "min_r_at_failure": float|null,      # min_i r_i at the last step before the first failure
       "failed_joint_r_at_failure": float|null, "failed_joint_w_at_failure": float|null,
                                 # r_i, w_i of the first failed joint just before it locked
                                 # (the smaller one if several lock at that instant)
@@ -138,6 +139,7 @@ def summarize(
         "tolerance": tolerance,
         "orientation_tolerance": orientation_tolerance,
         "min_r_pre_failure": _f(float(np.min(minr_pre))) if minr_pre.size else None,
+        "min_r_at_failure": _f(float(minr_pre[-1])) if (fails and minr_pre.size) else None,
         "failed_joint_r_at_failure": _f(min(e.r_at_failure for e in first)) if fails else None,
         "failed_joint_w_at_failure": _f(min(e.w_at_failure for e in first)) if fails else None,
         "final_min_r": _f(float(rec.min_r[k - 1])) if k else None,

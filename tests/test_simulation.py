@@ -188,6 +188,7 @@ SUMMARY_TYPES: dict[str, Any] = {
     "format": str, "scenario": str, "strategy": str, "seed": int, "model": str, "site": str, "task": str,
     "joints": list, "scale": float, "failures": list, "tracking": dict, "task_completed": bool,
     "tolerance": float, "orientation_tolerance": float, "min_r_pre_failure": (float, type(None)),
+    "min_r_at_failure": (float, type(None)),
     "failed_joint_r_at_failure": (float, type(None)), "failed_joint_w_at_failure": (float, type(None)),
     "final_min_r": (float, type(None)), "final_w": (float, type(None)), "locked_drift_max": (float, type(None)),
     "slack_solves": int, "joint_limit_steps": int, "control_steps": int, "sim_time": float,

@@ -38,7 +38,7 @@ Strategies (one class each, one hook :meth:`Strategy.qp_terms`):
 ``reduced-maximin``     epigraph QP on ``min_i w_i`` (``phi_i = w_i / w``, w frozen)
 ``weighted-min``        epigraph QP on ``min_i a_i r_i`` (paper eq. 9)
 ``weighted-sum``        gradient ascent on ``sum_i a_i r_i`` (paper eq. 10)
-``pairwise-maximin``    epigraph QP on ``min_{i<j} r_ij^2`` (two failures); falls back to
+``pairwise-maximin``    epigraph QP on ``min_{i<j} r_ij`` (two failures); falls back to
                         ``relative-maximin`` when one degree of redundancy remains
 ======================  ===========================================================
 
@@ -80,6 +80,7 @@ __all__ = [
     "build_slack_problem",
     "make_strategy",
     "pair_gradients",
+    "pair_relative_gradients",
     "solve_control_problem",
 ]
 
@@ -170,6 +171,9 @@ class StrategyContext(NamedTuple):
         protect: ``(n_w,)`` bool, the working joints whose failure the strategy guards
             against (all but the structurally intolerant ones, see
             :meth:`ArmKinematics.structurally_intolerant`).
+        speed: cap (rad/s) on the secondary objective's joint speed.
+        hessian: ``(n_w, m, n_w)`` kinematic Hessian of the working joints' Jacobian (for
+            strategies whose measure needs more than the single-joint gradients).
     """
 
     grad: FaultToleranceGradient
@@ -179,6 +183,7 @@ class StrategyContext(NamedTuple):
     weights: FloatArray
     protect: NDArray[np.bool_]
     speed: float = math.inf
+    hessian: FloatArray | None = None
 
 
 class StrategyTerms(NamedTuple):
@@ -369,23 +374,68 @@ def pair_gradients(grad: FaultToleranceGradient, H: FloatArray) -> tuple[FloatAr
     return phi, dphi.T.copy(), list(zip(iu.tolist(), ju.tolist()))
 
 
+def pair_relative_gradients(
+    grad: FaultToleranceGradient, H: FloatArray
+) -> tuple[FloatArray, FloatArray, list[tuple[int, int]]]:
+    """``r_ij`` for every pair ``i < j`` and its (sub)gradient, for ``n - p >= 2``.
+
+    ``r_ij = sqrt(det(N_F N_F^T)) = sigma_1 sigma_2`` with ``sigma`` the singular values of
+    the ``2 x (n-p)`` matrix ``M = [N_i; N_j]`` (Theorem 3). With ``dN/dq_k = -J^+ H[k] V2``
+    (rotations of the basis inside the null space leave ``sigma`` unchanged) and
+    ``d sigma_a = u_a^T dM v_a``:
+
+        d r_ij / d q_k = sigma_2 u_1^T dM_k v_1 + sigma_1 u_2^T dM_k v_2.
+
+    Where ``r_ij = 0`` (``sigma_2 = 0``, e.g. two in-plane joints of an arm stretched in a
+    plane) ``r_ij`` is not differentiable and this is a subgradient pointing out of the
+    zero, while the gradient of ``r_ij^2`` (:func:`pair_gradients`) vanishes there.
+
+    Returns:
+        ``(r, dr, pairs)`` with ``r`` ``(npairs,)`` and ``dr`` ``(npairs, n)``.
+    """
+    V2 = grad.measures.null_basis
+    n, k = V2.shape
+    if k < 2:
+        raise ValueError(f"pair gradients need two or more degrees of redundancy, got {k}")
+    iu, ju = np.triu_indices(n, 1)
+    M = np.stack([V2[iu], V2[ju]], axis=1)  # (npairs, 2, k)
+    U, sv, Vt = np.linalg.svd(M, full_matrices=False)  # U (p,2,2), sv (p,2), Vt (p,2,k)
+    D = -(grad.pinv @ H @ V2)  # (n_k, n, k) = dN/dq_k
+    Di, Dj = D[:, iu, :], D[:, ju, :]  # (n_k, npairs, k)
+
+    def bilinear(a: int) -> FloatArray:
+        v = Vt[:, a, :]  # (npairs, k)
+        return U[:, 0, a] * (Di * v).sum(axis=2) + U[:, 1, a] * (Dj * v).sum(axis=2)  # (n_k, npairs)
+
+    dr = sv[:, 1] * bilinear(0) + sv[:, 0] * bilinear(1)  # (n_k, npairs)
+    # At sigma_2 = 0 with k > 2 the right singular vector v_2 is any unit vector orthogonal
+    # to v_1, and r_ij grows like sigma_1 ||B dq|| with B = u_2^T dM (I - v_1 v_1^T): use
+    # the steepest-ascent direction of that norm.
+    for p in np.flatnonzero((sv[:, 1] <= 1e-9 * sv[:, 0]) & (sv[:, 0] > 0)):
+        u2 = U[p, :, 1]
+        v1 = Vt[p, 0, :]
+        B = u2[0] * Di[:, p, :] + u2[1] * Dj[:, p, :]  # (n_k, k)
+        B = B - np.outer(B @ v1, v1)
+        _, _, wt = np.linalg.svd(B, full_matrices=False)
+        d = B @ wt[0]
+        dr[:, p] = sv[p, 0] * d
+    return sv[:, 0] * sv[:, 1], dr.T.copy(), list(zip(iu.tolist(), ju.tolist()))
+
+
 class PairwiseMaximin(Strategy):
-    """Epigraph QP on the worst two-joint relative manipulability ``min_{i<j} r_ij^2``;
-    with one degree of redundancy left it protects against the next single failure
-    (``relative-maximin``)."""
+    """Epigraph QP on the worst two-joint relative manipulability ``min_{i<j} r_ij``
+    (linearised with :func:`pair_relative_gradients`); with one degree of redundancy left
+    it protects against the next single failure (``relative-maximin``)."""
 
     name = "pairwise-maximin"
     uses_gradient = True
-    needs_hessian_terms: ClassVar[bool] = True
-
     def qp_terms(self, ctx: StrategyContext) -> StrategyTerms:
-        raise NotImplementedError("PairwiseMaximin needs the Hessian: use qp_terms_with_hessian")
-
-    def qp_terms_with_hessian(self, ctx: StrategyContext, H: FloatArray) -> StrategyTerms:
         g = ctx.grad
         if g.measures.redundancy < 2:
             return RelativeMaximin().qp_terms(ctx)
-        phi, dphi, pairs = pair_gradients(g, H)
+        if ctx.hessian is None:
+            raise ValueError("pairwise-maximin needs StrategyContext.hessian")
+        phi, dphi, pairs = pair_relative_gradients(g, ctx.hessian)
         keep = np.asarray([bool(ctx.protect[i] and ctx.protect[j]) for i, j in pairs])
         return _epigraph(ctx, phi[keep], dphi[keep])
 
@@ -838,11 +888,8 @@ class FaultTolerantController:
             H_all = kin.task_hessian(J6)
             H = H_all if self._full else H_all[idx][:, :, idx]
             grad = gradient_unchecked(J, H)
-            ctx = StrategyContext(grad, dt, cfg.gain, cfg.softmin_beta, self._weights_w, protect, cfg.secondary_speed)
-            if isinstance(strat, PairwiseMaximin):
-                terms = strat.qp_terms_with_hessian(ctx, H)
-            else:
-                terms = strat.qp_terms(ctx)
+            ctx = StrategyContext(grad, dt, cfg.gain, cfg.softmin_beta, self._weights_w, protect, cfg.secondary_speed, H)
+            terms = strat.qp_terms(ctx)
             ft = grad.measures
         else:
             ft = fault_tolerance(J)

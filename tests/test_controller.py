@@ -486,3 +486,52 @@ def test_warm_osqp_matches_daqp_and_stays_warm() -> None:
         assert np.allclose(x_osqp, x_daqp, atol=1e-5), step
         q = q + 0.01 * x_daqp[: kin.n]
     assert warm.setups == 1
+
+
+@pytest.mark.parametrize("model, task", [("planar4r.xml", "planar-xy"), ("kuka_iiwa14.xml", "position")])
+def test_pair_relative_gradients_match_finite_differences(model: str, task: str) -> None:
+    """r_ij and its gradient against brute force: r_ij = sqrt(det(FJ FJ^T) / det(J J^T))
+    with the two columns deleted, differentiated by central differences."""
+    from ftcontrol.controller import pair_relative_gradients
+
+    kin = kinematics(model, task)
+    rng = np.random.default_rng(5)
+    h = 1e-6
+    for _ in range(3):
+        q = random_q(kin, rng)
+        st = kin.evaluate(q)
+        assert st.H is not None
+        r, dr, pairs = pair_relative_gradients(fault_tolerance_gradient(st.J, st.H), st.H)
+        brute = np.sqrt(brute_r2_pairs(jac_at(kin, q)))
+        assert np.allclose(r, brute, atol=1e-9)
+        fd = np.zeros_like(dr)
+        for k in range(kin.n):
+            e = np.zeros(kin.n)
+            e[k] = h
+            fd[:, k] = (np.sqrt(brute_r2_pairs(jac_at(kin, q + e))) - np.sqrt(brute_r2_pairs(jac_at(kin, q - e)))) / (2 * h)
+        ok = brute > 1e-3  # differentiable away from r_ij = 0
+        assert np.allclose(dr[ok], fd[ok], atol=1e-5), np.abs(dr[ok] - fd[ok]).max()
+        assert len(pairs) == kin.n * (kin.n - 1) // 2
+
+
+def test_pair_relative_subgradient_leaves_zero() -> None:
+    """At the iiwa's planar home pose the in-plane pair (j2, j4) has r_24 = 0 under a
+    position task; the subgradient is nonzero and a small step along it makes r_24 grow
+    like its norm (brute force), whereas the gradient of r_24^2 vanishes."""
+    from ftcontrol.controller import pair_relative_gradients
+
+    kin = kinematics("kuka_iiwa14.xml", "position")
+    q = np.array([0.0, 0.5, 0.0, -1.5, 0.0, 1.1, 0.0])
+    st = kin.evaluate(q)
+    assert st.H is not None
+    g = fault_tolerance_gradient(st.J, st.H)
+    r, dr, pairs = pair_relative_gradients(g, st.H)
+    p = pairs.index((1, 3))
+    assert r[p] < 1e-9
+    _, dphi2, _ = pair_gradients(g, st.H)
+    assert np.linalg.norm(dphi2[p]) < 1e-9
+    speed = float(np.linalg.norm(dr[p]))
+    assert speed > 1e-3
+    h = 1e-6
+    grown = float(np.sqrt(brute_r2_pairs(jac_at(kin, q + h * dr[p] / speed)))[p]) / h
+    assert grown == pytest.approx(speed, rel=1e-3)

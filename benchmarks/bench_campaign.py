@@ -6,7 +6,8 @@ Runs the cells of the same campaign (default ``scenarios/campaign_iiwa.toml``, s
 min-norm and relative-maximin, all 7 joints, ``--times 4`` failure times: 2 x 7 x 4 + 2 =
 58 cells) once per worker count, and times the execution stage alone (the cells and
 their result rows; the report at the end is serial and is not part of throughput). The
-time includes starting the worker processes (each imports MuJoCo once, about 0.5 s).
+time includes starting the worker processes (each imports MuJoCo once, about 0.5 s); the
+"after start-up" rate counts from the first finished cell to the last.
 """
 
 from __future__ import annotations
@@ -21,17 +22,27 @@ from ftcontrol.campaign import _execute_local, resolve_campaign
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def bench(scenario: Path, workers: int, times: str, strategies: str, root: Path) -> tuple[int, float]:
-    """Execute the campaign's cells with ``workers`` processes; return (cells, seconds)."""
+def bench(scenario: Path, workers: int, times: str, strategies: str, root: Path) -> tuple[int, float, float]:
+    """Execute the campaign's cells with ``workers`` processes.
+
+    Returns:
+        (cells, seconds in all, seconds from the first finished cell to the last).
+    """
     plan = resolve_campaign(scenario, strategies=strategies, times=times, out_dir=root / f"w{workers}", quiet=True)
     rows: list[dict[str, object]] = []
+    stamps: list[float] = []
+
+    def on_row(row: dict[str, object]) -> None:
+        rows.append(row)
+        stamps.append(time.perf_counter())
+
     t0 = time.perf_counter()
-    _execute_local(str(plan.scenario_path), list(plan.cells), workers, rows.append)
+    _execute_local(str(plan.scenario_path), list(plan.cells), workers, on_row)
     dt = time.perf_counter() - t0
     errors = [r for r in rows if r.get("error")]
     if errors:
         raise SystemExit(f"{len(errors)} cells failed, e.g. {errors[0]['error']}")
-    return len(rows), dt
+    return len(rows), dt, stamps[-1] - stamps[0]
 
 
 def main() -> None:
@@ -45,11 +56,17 @@ def main() -> None:
     counts = [int(x) for x in a.workers.split(",")]
     with tempfile.TemporaryDirectory() as tmp:
         base = None
+        base_steady = None
         for w in counts:
-            n, dt = bench(Path(a.scenario), w, a.times, a.strategies, Path(tmp))
+            n, dt, steady = bench(Path(a.scenario), w, a.times, a.strategies, Path(tmp))
             rate = n / dt
+            rate_steady = (n - 1) / steady if steady > 0 else float("nan")
             base = base or rate
-            print(f"workers={w}: {n} cells in {dt:.2f} s = {rate:.2f} cells/s, speed-up x{rate / base:.2f}")
+            base_steady = base_steady or rate_steady
+            print(
+                f"workers={w}: {n} cells in {dt:.2f} s = {rate:.2f} cells/s (speed-up x{rate / base:.2f}); "
+                f"after start-up {rate_steady:.2f} cells/s (speed-up x{rate_steady / base_steady:.2f})"
+            )
 
 
 if __name__ == "__main__":

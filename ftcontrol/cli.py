@@ -201,7 +201,9 @@ def print_summary(s: dict[str, Any]) -> None:
         )
     con.print(
         f"  task completed: {_fmt(s['task_completed'])} (tolerance {s['tolerance'] * 1e3:.1f} mm)   "
-        f"min r pre-failure {_fmt(s['min_r_pre_failure'])}   final min r {_fmt(s['final_min_r'])}   final w {_fmt(s['final_w'], digits=4)}"
+        f"min r pre-failure {_fmt(s['min_r_pre_failure'])}"
+        + (f", at failure {_fmt(s['min_r_at_failure'])}" if s.get("min_r_at_failure") is not None else "")
+        + f"   final min r {_fmt(s['final_min_r'])}   final w {_fmt(s['final_w'], digits=4)}"
     )
     con.print(
         f"  slack solves {s['slack_solves']}, steps at a joint limit {s['joint_limit_steps']}, locked drift "
@@ -358,6 +360,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("ftcontrol: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # e.g. `ftcontrol analyze ... | head`: stop quietly
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
 
 
 if __name__ == "__main__":

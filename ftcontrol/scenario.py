@@ -234,7 +234,7 @@ class Scenario(_Strict):
         p = Path(self.model.path)
         if not p.is_absolute() and self.source not in ("<scenario>",):
             p = Path(self.source).resolve().parent / p
-        return p
+        return p.resolve()
 
     @property
     def display_name(self) -> str:

@@ -55,6 +55,7 @@ __all__ = [
     "read_series",
     "read_text_log",
     "read_text_log_entries",
+    "spawn_viewer",
     "write_recording",
 ]
 
@@ -528,14 +529,19 @@ def write_recording(
     finally:
         rec.disconnect()
     if spawn:
-        subprocess.Popen(
-            [_rerun_executable(), str(path)],
-            stdin=subprocess.DEVNULL,
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.DEVNULL,
-            start_new_session=True,
-        )
+        spawn_viewer(path)
     return path
+
+
+def spawn_viewer(*paths: Path) -> None:
+    """Open recordings in the Rerun viewer (a detached ``rerun PATH...`` process; returns at once)."""
+    subprocess.Popen(
+        [_rerun_executable(), *map(str, paths)],
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
 
 
 def _send_trace(rec: rr.RecordingStream, times: FloatArray, pts: FloatArray) -> None:

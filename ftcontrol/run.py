@@ -106,9 +106,9 @@ def run_scenario(
             )
             os.replace(tmp, rrd_path)
             if spawn:
-                import subprocess
+                from .recording import spawn_viewer
 
-                subprocess.Popen(["rerun", str(rrd_path)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                spawn_viewer(rrd_path)
         summary_path = out_dir / "summary.json"
         write_json_atomic(summary_path, summary)
     if not sim.complete:

@@ -25,6 +25,7 @@ locked angle.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections.abc import Callable, Sequence
@@ -334,8 +335,8 @@ def optimize_start(
     pos0, R0 = kin.site_pose(d)
     quat0 = np.empty(4)
     mujoco.mju_mat2Quat(quat0, R0.reshape(-1))
-    ctrl = FaultTolerantController(kin, config, velocity_limits)
-    ctrl._floor = None  # kinematic pre-phase: no contact geometry needed
+    # kinematic pre-phase: no contact geometry needed
+    ctrl = FaultTolerantController(kin, dataclasses.replace(config, floor_avoidance=False), velocity_limits)
     zero = np.zeros(3)
     qq = q.copy()
     weights = ctrl.weights

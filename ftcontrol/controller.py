@@ -613,10 +613,13 @@ def solve_control_problem(
             None if problem.A is None else sparse.csc_matrix(problem.A), problem.b, problem.lb, problem.ub,
         )
     try:
-        with warnings.catch_warnings():
-            # osqp >= 1.0 warns that solve()'s raise_error default will change; qpsolvers
-            # checks the status itself
-            warnings.filterwarnings("ignore", message="The default value of raise_error", category=PendingDeprecationWarning)
+        if solver == "osqp":
+            with warnings.catch_warnings():
+                # osqp >= 1.0 warns that solve()'s raise_error default will change; qpsolvers
+                # checks the status itself
+                warnings.filterwarnings("ignore", message="The default value of raise_error", category=PendingDeprecationWarning)
+                sol = qpsolvers.solve_problem(qp, solver=solver, initvals=initvals, **kwargs)
+        else:
             sol = qpsolvers.solve_problem(qp, solver=solver, initvals=initvals, **kwargs)
     except Exception:  # solver-side failure counts as "no solution"
         return None
@@ -777,6 +780,8 @@ class FaultTolerantController:
         self._idx = np.flatnonzero(self.working)
         self.structural: tuple[int, ...] = self._structural()
         self._protect = ~np.isin(self._idx, self.structural)
+        self._protect_all = bool(self._protect.all())
+        self._protect_any = bool(self._protect.any())
         self._dofs_w = self.kinematics.dof_ids[self._idx]
         self._qpos_w = self.kinematics.qpos_ids[self._idx]
         self._full = bool(self._idx.size == self.kinematics.n)
@@ -829,6 +834,8 @@ class FaultTolerantController:
         geoms = [g for g in geoms if int(model.geom_bodyid[g]) != first]
         if not geoms:
             return None
+        self._floor_geoms = np.asarray(geoms)
+        self._floor_id = fid
         limit = mink.CollisionAvoidanceLimit(
             model,
             geom_pairs=[(geoms, [fid])],
@@ -837,6 +844,13 @@ class FaultTolerantController:
             gain=0.85,
         )
         return limit
+
+    def _near_floor(self, data: mujoco.MjData) -> bool:
+        """Cheap pre-test: can any arm geom's bounding sphere be within the detection
+        distance of the floor plane (``z = floor height``)? Only then ask mink."""
+        z = data.geom_xpos[self._floor_geoms, 2] - self.kinematics.model.geom_rbound[self._floor_geoms]
+        floor_z = float(data.geom_xpos[self._floor_id, 2])
+        return bool(np.min(z) - floor_z < self._floor.collision_detection_distance)  # type: ignore[union-attr]
 
     def mark_locked(self, index: int) -> None:
         """Tell the controller that joint ``index`` is locked: it is excluded from now on."""
@@ -908,7 +922,7 @@ class FaultTolerantController:
         np.clip(ub, -vmax, vmax, out=ub)
 
         G_lim = h_lim = None
-        if self._floor is not None:
+        if self._floor is not None and self._near_floor(data):
             self._ns.data = data
             cons = self._floor.compute_qp_inequalities(self._ns, dt)  # type: ignore[attr-defined]
             if cfg.solver == "osqp":  # constant shape keeps the warm solver's factorisation
@@ -945,7 +959,10 @@ class FaultTolerantController:
         qdot[idx] = x[: idx.size]
         r = np.full(n, np.nan)
         r[idx] = ft.r
-        min_r = float(ft.r[protect].min()) if protect.any() and ft.redundancy > 0 else 0.0
+        if ft.redundancy == 0 or not self._protect_any:
+            min_r = 0.0
+        else:
+            min_r = float(ft.r.min()) if self._protect_all else float(ft.r[protect].min())
         return ControlOutput(qdot, slack, ft, r, pos_err, ori_err, min_r)
 
 

@@ -44,9 +44,8 @@ import multiprocessing
 import os
 import statistics
 import sys
-import time
 from collections import defaultdict
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -54,8 +53,7 @@ from typing import Any
 
 import numpy as np
 
-from .controller import STRATEGIES
-from .errors import InputError, ScenarioError
+from .errors import InputError
 from .summary import csv_value
 from .scenario import Scenario, load_scenario
 
@@ -870,11 +868,11 @@ def write_report(out_dir: str | Path, *, show: bool = False) -> Path:
         con = Console()
         if not con.is_terminal:
             con = Console(width=200)
-        t = Table(title=f"campaign {man.get('scenario_name', '')}: {len(rows)} cells")
+        tab = Table(title=f"campaign {man.get('scenario_name', '')}: {len(rows)} cells")
         for h in REPORT_HEADINGS:
-            t.add_column(h, justify="left" if h == "strategy" else "right")
-        for r in table_rows:
-            t.add_row(*r)
-        con.print(t)
+            tab.add_column(h, justify="left" if h == "strategy" else "right")
+        for tr in table_rows:
+            tab.add_row(*tr)
+        con.print(tab)
         print(f"wrote {report} and {len(heat)} heat map(s) in {out}")
     return report

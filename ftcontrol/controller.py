@@ -55,7 +55,7 @@ import types
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import ClassVar, NamedTuple
+from typing import Any, ClassVar, NamedTuple
 
 import mujoco
 import numpy as np
@@ -601,7 +601,7 @@ def solve_control_problem(
     problem: ControlProblem, solver: str = "daqp", initvals: FloatArray | None = None
 ) -> FloatArray | None:
     """Solve with qpsolvers; returns ``x`` or None when the solver found no solution."""
-    kwargs: dict[str, object] = {}
+    kwargs: dict[str, Any] = {}
     qp = problem.as_qpsolvers()
     if solver == "osqp":
         kwargs = {"eps_abs": 1e-7, "eps_rel": 1e-7, "polishing": True, "max_iter": 8000}
@@ -643,18 +643,20 @@ class WarmOSQP:
 
     def __init__(self) -> None:
         self._key: tuple[int, int] | None = None
-        self._solver: object | None = None
+        self._solver: Any = None
         self.setups = 0
 
     @staticmethod
     def _stack(problem: ControlProblem) -> tuple[FloatArray, FloatArray, FloatArray]:
         n = problem.P.shape[0]
-        blocks, lo, hi = [], [], []
-        if problem.A is not None:
+        blocks: list[FloatArray] = []
+        lo: list[FloatArray] = []
+        hi: list[FloatArray] = []
+        if problem.A is not None and problem.b is not None:
             blocks.append(problem.A)
             lo.append(problem.b)
             hi.append(problem.b)
-        if problem.G is not None:
+        if problem.G is not None and problem.h is not None:
             blocks.append(problem.G)
             lo.append(np.full(problem.G.shape[0], -np.inf))
             hi.append(problem.h)
@@ -684,8 +686,8 @@ class WarmOSQP:
             self.setups += 1
         else:
             assert self._solver is not None
-            self._solver.update(q=problem.q, l=lo, u=hi, Px=Px, Ax=Ax)  # type: ignore[attr-defined]
-        res = self._solver.solve(raise_error=False)  # type: ignore[attr-defined]
+            self._solver.update(q=problem.q, l=lo, u=hi, Px=Px, Ax=Ax)
+        res = self._solver.solve(raise_error=False)
         if res.info.status_val != osqp.SolverStatus.OSQP_SOLVED or res.x is None or not np.all(np.isfinite(res.x)):
             self._key = None  # start afresh next time
             return None
@@ -803,7 +805,7 @@ class FaultTolerantController:
         return self._structural_cache[key]
 
     # ------------------------------------------------------------------ setup
-    def _make_floor_limit(self) -> object | None:
+    def _make_floor_limit(self) -> Any:
         model = self.kinematics.model
         if not self.config.floor_avoidance:
             return None
@@ -850,7 +852,7 @@ class FaultTolerantController:
         distance of the floor plane (``z = floor height``)? Only then ask mink."""
         z = data.geom_xpos[self._floor_geoms, 2] - self.kinematics.model.geom_rbound[self._floor_geoms]
         floor_z = float(data.geom_xpos[self._floor_id, 2])
-        return bool(np.min(z) - floor_z < self._floor.collision_detection_distance)  # type: ignore[union-attr]
+        return bool(np.min(z) - floor_z < self._floor.collision_detection_distance)
 
     def mark_locked(self, index: int) -> None:
         """Tell the controller that joint ``index`` is locked: it is excluded from now on."""
@@ -924,7 +926,7 @@ class FaultTolerantController:
         G_lim = h_lim = None
         if self._floor is not None and self._near_floor(data):
             self._ns.data = data
-            cons = self._floor.compute_qp_inequalities(self._ns, dt)  # type: ignore[attr-defined]
+            cons = self._floor.compute_qp_inequalities(self._ns, dt)
             if cfg.solver == "osqp":  # constant shape keeps the warm solver's factorisation
                 G_lim = cons.G[:, self._dofs_w]
                 h_lim = np.minimum(cons.h, 1e30)

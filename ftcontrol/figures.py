@@ -158,7 +158,7 @@ def _contour_figure(grid: Planar3RGrid, Z: FloatArray, title: str, cbar_label: s
     X, Y = np.meshgrid(grid.t2, grid.t3, indexing="ij")
     cf = ax.contourf(X, Y, Z, levels=list(levels), cmap="viridis", extend="neither")
     cs = ax.contour(X, Y, Z, levels=list(levels)[1:-1], colors="white", linewidths=0.5, alpha=0.7)
-    ax.clabel(cs, cs.levels[::4], inline=True, fontsize=7, fmt="%.2f")
+    ax.clabel(cs, list(cs.levels)[::4], inline=True, fontsize=7, fmt="%.2f")
     _optimal_lines(ax)
     ax.set_xlim(-math.pi, math.pi)
     ax.set_ylim(-math.pi, math.pi)

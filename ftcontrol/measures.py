@@ -31,7 +31,7 @@ from __future__ import annotations
 import itertools
 import math
 from collections.abc import Iterable, Sequence
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -138,7 +138,7 @@ def as_jacobian(J: ArrayLike, *, name: str = "J") -> FloatArray:
     return A
 
 
-def _rank_from_sv(s: FloatArray, rtol: float, atol: float) -> int:
+def _rank_from_sv(s: NDArray[np.floating[Any]], rtol: float, atol: float) -> int:
     if s.size == 0 or s[0] <= atol:
         return 0
     return int(np.count_nonzero(s > max(rtol * s[0], atol)))
@@ -150,7 +150,7 @@ def rank(J: ArrayLike, *, rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL
     return _rank_from_sv(s, rtol, atol)
 
 
-def _constrained_w(s: FloatArray, p: int) -> float:
+def _constrained_w(s: NDArray[np.floating[Any]], p: int) -> float:
     """Product of the ``p`` largest singular values (0.0 for ``p = 0``)."""
     return float(np.prod(s[:p])) if p > 0 else 0.0
 

@@ -63,7 +63,7 @@ import qpsolvers
 from numpy.typing import NDArray
 
 from .errors import InputError
-from .gradients import FaultToleranceGradient, gradient_unchecked
+from .gradients import FaultToleranceGradient, LazyGradient
 from .kinematics import ArmKinematics
 from .measures import FaultTolerance, fault_tolerance
 
@@ -217,7 +217,7 @@ class Strategy:
 
     def qp_terms(self, ctx: StrategyContext) -> StrategyTerms:
         """The QP terms at this step."""
-        return StrategyTerms(np.zeros(ctx.grad.ds.shape[1]))
+        return StrategyTerms(np.zeros(ctx.grad.measures.r.size))
 
     def measure(self, ft: FaultTolerance, weights: FloatArray) -> float:
         """The scalar this strategy climbs (for ``initial.mode = "optimize"`` and reports)."""
@@ -225,7 +225,7 @@ class Strategy:
 
 
 def _epigraph(ctx: StrategyContext, phi: FloatArray, dphi: FloatArray) -> StrategyTerms:
-    n = ctx.grad.ds.shape[1]
+    n = ctx.grad.measures.r.size
     if phi.size == 0:
         return StrategyTerms(np.zeros(n))
     i = int(np.argmin(phi))
@@ -272,7 +272,7 @@ class RelativeGradient(Strategy):
     def qp_terms(self, ctx: StrategyContext) -> StrategyTerms:
         idx = np.flatnonzero(ctx.protect)
         if idx.size == 0:
-            return StrategyTerms(np.zeros(ctx.grad.ds.shape[1]))
+            return StrategyTerms(np.zeros(ctx.grad.measures.r.size))
         i = int(idx[np.argmin(ctx.grad.measures.r[idx])])
         return _ascent(ctx, ctx.grad.dr[i])
 
@@ -287,7 +287,7 @@ class RelativeSoftmin(Strategy):
     def qp_terms(self, ctx: StrategyContext) -> StrategyTerms:
         idx = np.flatnonzero(ctx.protect)
         if idx.size == 0:
-            return StrategyTerms(np.zeros(ctx.grad.ds.shape[1]))
+            return StrategyTerms(np.zeros(ctx.grad.measures.r.size))
         r = ctx.grad.measures.r[idx]
         z = -ctx.beta * (r - r.min())
         pi = np.exp(z)
@@ -903,7 +903,7 @@ class FaultTolerantController:
         if strat.uses_gradient and idx.size > kin.m:
             H_all = kin.task_hessian(J6)
             H = H_all if self._full else H_all[idx][:, :, idx]
-            grad = gradient_unchecked(J, H)
+            grad = LazyGradient(J, H)
             ctx = StrategyContext(grad, dt, cfg.gain, cfg.softmin_beta, self._weights_w, protect, cfg.secondary_speed, H)
             terms = strat.qp_terms(ctx)
             ft = grad.measures

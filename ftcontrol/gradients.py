@@ -22,6 +22,7 @@ Array layout: ``ds[i, k] = d s_i / d q_k`` (row ``i`` is the gradient of measure
 from __future__ import annotations
 
 import math
+from functools import cached_property
 from typing import NamedTuple
 
 import numpy as np
@@ -30,7 +31,7 @@ from numpy.typing import ArrayLike, NDArray
 from .errors import DimensionError
 from .measures import DEFAULT_ATOL, DEFAULT_RTOL, FaultTolerance, as_jacobian
 
-__all__ = ["FaultToleranceGradient", "R_DIRECTION", "fault_tolerance_gradient"]
+__all__ = ["FaultToleranceGradient", "LazyGradient", "R_DIRECTION", "fault_tolerance_gradient"]
 
 FloatArray = NDArray[np.float64]
 
@@ -82,30 +83,72 @@ def fault_tolerance_gradient(
 
 
 def gradient_unchecked(A: FloatArray, Hh: FloatArray, rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL) -> FaultToleranceGradient:
-    """:func:`fault_tolerance_gradient` without input validation (the controller's hot path:
-    ``A`` must be a finite float ``(m, n)`` array and ``Hh`` ``(n, m, n)``)."""
-    m, n = A.shape
-    U, s, Vt = np.linalg.svd(A, full_matrices=True)
-    sl = s.tolist()
-    thr = max(rtol * sl[0], atol) if sl else atol
-    p = 0 if (not sl or sl[0] <= atol) else sum(1 for x in sl if x > thr)
-    w = math.prod(sl[:p]) if p > 0 else 0.0
-    V2 = Vt[p:].T  # (n, n - p)
-    P = V2 @ V2.T
-    r = np.sqrt((V2 * V2).sum(axis=1))
-    np.minimum(r, 1.0, out=r)
-    pinv = (Vt[:p].T / s[:p]) @ U[:, :p].T  # (n, m)
+    """:func:`fault_tolerance_gradient` without input validation (``A`` must be a finite
+    float ``(m, n)`` array and ``Hh`` ``(n, m, n)``)."""
+    return LazyGradient(A, Hh, rtol, atol).freeze()
 
-    JpH = pinv @ Hh  # (n_k, n, n): J^+ H[k]
-    ds = -2.0 * (JpH * P).sum(axis=2).T  # [J^+ H[k] P]_ii = sum_j (J^+ H[k])_ij P_ij (P symmetric)
-    dw = (w * JpH.reshape(n, n * n)[:, :: n + 1].sum(axis=1)) if p > 0 else np.zeros(n)
-    # dr_i = u_i . dN_i with dN/dq_k = -(J^+ H[k] V2) (the part of dV2 that rotates the
-    # basis inside the null space leaves every ||N_i|| unchanged) and u_i = N_i / r_i; where
-    # r_i <= R_DIRECTION the unit vector u_i is the steepest-ascent direction of ||N_i||
-    # (top right-singular vector of dN_i), a subgradient of r_i at a zero.
-    k = n - p
-    if k:
-        D = JpH @ V2  # (n_k, n, k), = -dN/dq_k
+
+class LazyGradient:
+    """The quantities of :class:`FaultToleranceGradient`, each computed on first access.
+
+    The controller's hot path: a strategy reads only what it needs (``relative-maximin``
+    needs ``measures`` and ``dr``; ``manipulability`` needs ``dw``), and the rest is never
+    computed. Attribute names, shapes and meanings are those of
+    :class:`FaultToleranceGradient`; :meth:`freeze` returns that NamedTuple.
+    """
+
+    def __init__(self, A: FloatArray, Hh: FloatArray, rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL) -> None:
+        m, n = A.shape
+        self.n = n
+        self.H = Hh
+        U, s, Vt = np.linalg.svd(A, full_matrices=True)
+        sl = s.tolist()
+        thr = max(rtol * sl[0], atol) if sl else atol
+        p = 0 if (not sl or sl[0] <= atol) else sum(1 for x in sl if x > thr)
+        self.p = p
+        w = math.prod(sl[:p]) if p > 0 else 0.0
+        V2 = Vt[p:].T  # (n, n - p)
+        r = np.sqrt((V2 * V2).sum(axis=1))
+        np.minimum(r, 1.0, out=r)
+        self.measures = FaultTolerance(s, p, w, V2, r, r * w)
+        self.pinv: FloatArray = (Vt[:p].T / s[:p]) @ U[:, :p].T  # (n, m)
+
+    @cached_property
+    def JpH(self) -> FloatArray:
+        """``(n_k, n, n)``: ``J^+ H[k]``."""
+        return self.pinv @ self.H
+
+    @cached_property
+    def projector(self) -> FloatArray:
+        """``P = V2 V2^T = I - J^+ J``."""
+        V2 = self.measures.null_basis
+        return V2 @ V2.T
+
+    @cached_property
+    def ds(self) -> FloatArray:
+        """``ds[i, k] = d(r_i^2)/dq_k = -2 [J^+ H[k] P]_ii``."""
+        return -2.0 * (self.JpH * self.projector).sum(axis=2).T  # P symmetric
+
+    @cached_property
+    def dw(self) -> FloatArray:
+        """``dw[k] = w tr(J^+ H[k])``."""
+        n = self.n
+        if self.p == 0:
+            return np.zeros(n)
+        return self.measures.w * self.JpH.reshape(n, n * n)[:, :: n + 1].sum(axis=1)
+
+    @cached_property
+    def dr(self) -> FloatArray:
+        """``dr[i, k] = d r_i/dq_k`` (steepest-ascent subgradient where ``r_i = 0``)."""
+        # dr_i = u_i . dN_i with dN/dq_k = -(J^+ H[k] V2) (the part of dV2 that rotates the
+        # basis inside the null space leaves every ||N_i|| unchanged) and u_i = N_i / r_i;
+        # where r_i <= R_DIRECTION the unit vector u_i is the steepest-ascent direction of
+        # ||N_i|| (top right-singular vector of dN_i), a subgradient of r_i at a zero.
+        V2, r = self.measures.null_basis, self.measures.r
+        k = V2.shape[1]
+        if not k:
+            return np.zeros((self.n, self.n))
+        D = self.JpH @ V2  # (n_k, n, k), = -dN/dq_k
         u = V2 / np.maximum(r, R_DIRECTION)[:, None]
         if float(r.min()) <= R_DIRECTION:
             for i in np.flatnonzero(r <= R_DIRECTION):
@@ -114,9 +157,13 @@ def gradient_unchecked(A: FloatArray, Hh: FloatArray, rtol: float = DEFAULT_RTOL
                 else:
                     _, _, vt = np.linalg.svd(D[:, i, :], full_matrices=False)
                     u[i] = vt[0] if (V2[i] @ vt[0]) >= 0 else -vt[0]
-        dr = -(D * u).sum(axis=2).T
-    else:
-        dr = np.zeros((n, n))
-    dwr = w * dr + r[:, None] * dw
-    ft = FaultTolerance(s, p, w, V2, r, r * w)
-    return FaultToleranceGradient(ft, pinv, P, ds, dr, dw, dwr)
+        return -(D * u).sum(axis=2).T
+
+    @cached_property
+    def dw_reduced(self) -> FloatArray:
+        """``dw_reduced[i, k] = d w_i/dq_k = w dr_i/dq_k + r_i dw/dq_k``."""
+        return self.measures.w * self.dr + self.measures.r[:, None] * self.dw
+
+    def freeze(self) -> FaultToleranceGradient:
+        """Everything, as a :class:`FaultToleranceGradient`."""
+        return FaultToleranceGradient(self.measures, self.pinv, self.projector, self.ds, self.dr, self.dw, self.dw_reduced)

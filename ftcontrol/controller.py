@@ -63,7 +63,7 @@ import qpsolvers
 from numpy.typing import NDArray
 
 from .errors import InputError
-from .gradients import FaultToleranceGradient, LazyGradient
+from .gradients import GradientLike, LazyGradient
 from .kinematics import ArmKinematics
 from .measures import FaultTolerance, fault_tolerance
 
@@ -176,7 +176,7 @@ class StrategyContext(NamedTuple):
             strategies whose measure needs more than the single-joint gradients).
     """
 
-    grad: FaultToleranceGradient
+    grad: GradientLike
     dt: float
     gain: float
     beta: float
@@ -356,7 +356,7 @@ class WeightedSum(Strategy):
         return float(weights @ ft.r)
 
 
-def pair_gradients(grad: FaultToleranceGradient, H: FloatArray) -> tuple[FloatArray, FloatArray, list[tuple[int, int]]]:
+def pair_gradients(grad: GradientLike, H: FloatArray) -> tuple[FloatArray, FloatArray, list[tuple[int, int]]]:
     """``r_ij^2 = det(P_FF) = P_ii P_jj - P_ij^2`` for every pair ``i < j`` and its gradient.
 
     Uses ``dP/dq_k = -(A_k + A_k^T)``, ``A_k = J^+ H[k] P``.
@@ -375,7 +375,7 @@ def pair_gradients(grad: FaultToleranceGradient, H: FloatArray) -> tuple[FloatAr
 
 
 def pair_relative_gradients(
-    grad: FaultToleranceGradient, H: FloatArray
+    grad: GradientLike, H: FloatArray
 ) -> tuple[FloatArray, FloatArray, list[tuple[int, int]]]:
     """``r_ij`` for every pair ``i < j`` and its (sub)gradient, for ``n - p >= 2``.
 
@@ -898,7 +898,7 @@ class FaultTolerantController:
         J_all = J6[kin._row_sel] * kin._row_scale_j
         J = J_all if self._full else J_all[:, idx]
         strat = self.strategy
-        grad: FaultToleranceGradient | None = None
+        grad: GradientLike | None = None
         protect = self._protect
         if strat.uses_gradient and idx.size > kin.m:
             H_all = kin.task_hessian(J6)

@@ -31,7 +31,7 @@ from numpy.typing import ArrayLike, NDArray
 from .errors import DimensionError
 from .measures import DEFAULT_ATOL, DEFAULT_RTOL, FaultTolerance, as_jacobian
 
-__all__ = ["FaultToleranceGradient", "LazyGradient", "R_DIRECTION", "fault_tolerance_gradient"]
+__all__ = ["FaultToleranceGradient", "GradientLike", "LazyGradient", "R_DIRECTION", "fault_tolerance_gradient"]
 
 FloatArray = NDArray[np.float64]
 
@@ -167,3 +167,7 @@ class LazyGradient:
     def freeze(self) -> FaultToleranceGradient:
         """Everything, as a :class:`FaultToleranceGradient`."""
         return FaultToleranceGradient(self.measures, self.pinv, self.projector, self.ds, self.dr, self.dw, self.dw_reduced)
+
+
+GradientLike = FaultToleranceGradient | LazyGradient
+"""Either form of the measures' gradients (same attribute names)."""

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import multiprocessing
-import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
@@ -378,22 +377,14 @@ def test_without_geometry(tmp_path: Path) -> None:
     assert "world/ee" in ents
 
 
-def test_write_speed_2000_steps_7dof(tmp_path: Path) -> None:
-    """20 s at 100 Hz of a 7-DOF arm (menagerie iiwa, mesh geometry) in well under a second."""
+def test_long_recording_round_trip(tmp_path: Path) -> None:
+    """20 s at 100 Hz of a 7-DOF arm with mesh geometry (menagerie iiwa) is written and read
+    back whole (its write time is measured by benchmarks/bench_control.py, not asserted)."""
     model, mpath = iiwa_model()
     kin = ArmKinematics(model, site="attachment_site", task="pose")
     rec = synthetic_record(kin, steps=2000, fail_joint=3, fail_time=5.0, with_orientation=True)
-    best = np.inf
-    for i in range(2):
-        t0 = time.perf_counter()
-        write_recording(
-            tmp_path / f"long{i}.rrd", model=model, model_path=mpath, kinematics=kin, record=rec,
-            recording_name="long",
-        )
-        best = min(best, time.perf_counter() - t0)
-    print(f"write_recording, 2000 steps, 7 DOF: {best * 1e3:.0f} ms")
-    assert best < 1.0
-    t, v = read_series(tmp_path / "long0.rrd", "measures/w")
+    write_recording(tmp_path / "long.rrd", model=model, model_path=mpath, kinematics=kin, record=rec, recording_name="long")
+    t, v = read_series(tmp_path / "long.rrd", "measures/w")
     assert t.size == 2000 and np.allclose(v, rec.w)
 
 

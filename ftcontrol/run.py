@@ -68,7 +68,8 @@ def run_scenario(
     """Build and run ``scenario``; write ``out_dir/run.rrd`` (if ``log``) and
     ``out_dir/summary.json`` (if ``out_dir``). All input validation happens before any
     file is written. An interrupted run (Ctrl-C) still writes a readable recording and a
-    summary with ``"complete": false``.
+    summary with ``"complete": false``, then re-raises ``KeyboardInterrupt`` (so that a
+    caller looping over runs, such as a campaign, stops too).
     """
     sim = build_simulation(scenario, strategy=strategy)
     if out_dir is not None:

@@ -53,7 +53,6 @@ from __future__ import annotations
 import math
 import types
 import warnings
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any, ClassVar, NamedTuple
 
@@ -65,7 +64,7 @@ from numpy.typing import NDArray
 from .errors import InputError
 from .gradients import GradientLike, LazyGradient
 from .kinematics import ArmKinematics
-from .measures import FaultTolerance, fault_tolerance
+from .measures import FaultTolerance, fault_tolerance, worst_case_set
 
 __all__ = [
     "STRATEGIES",
@@ -442,12 +441,7 @@ class PairwiseMaximin(Strategy):
     def measure(self, ft: FaultTolerance, weights: FloatArray) -> float:
         if ft.redundancy < 2:
             return ft.min_r
-        V2 = ft.null_basis
-        G = V2 @ V2.T
-        d = np.diag(G)
-        M = np.outer(d, d) - G**2
-        iu = np.triu_indices(len(d), 1)
-        return float(np.sqrt(max(M[iu].min(), 0.0)))
+        return worst_case_set(ft, 2).r
 
 
 STRATEGY_CLASSES: dict[str, type[Strategy]] = {
@@ -507,13 +501,10 @@ class ControlProblem(NamedTuple):
         return qpsolvers.Problem(self.P, self.q, self.G, self.h, self.A, self.b, self.lb, self.ub)
 
 
-def _stack_ineq(
-    G_lim: FloatArray | None, h_lim: FloatArray | None, n_extra: int
-) -> tuple[FloatArray | None, FloatArray | None]:
+def _stack_ineq(G_lim: FloatArray | None, h_lim: FloatArray | None) -> tuple[FloatArray | None, FloatArray | None]:
+    """Extra inequalities, or (None, None) when there are none."""
     if G_lim is None or G_lim.shape[0] == 0:
         return None, None
-    if n_extra:
-        G_lim = np.hstack([G_lim, np.zeros((G_lim.shape[0], n_extra))])
     return G_lim, h_lim
 
 
@@ -540,7 +531,7 @@ def build_control_problem(
     m, n = J.shape
     if terms.epigraph_phi is None:
         P = np.eye(n)
-        G, h = _stack_ineq(G_lim, h_lim, 0)
+        G, h = _stack_ineq(G_lim, h_lim)
         return ControlProblem(P, terms.linear.copy(), G, h, J, v, lb, ub, n, "task")
     phi, gphi = terms.epigraph_phi, terms.epigraph_grad
     assert gphi is not None
@@ -593,7 +584,7 @@ def build_slack_problem(
     n = J.shape[1]
     P = rho * (J.T @ J) + damping * np.eye(n)
     q = -rho * (J.T @ v)
-    G, h = _stack_ineq(G_lim, h_lim, 0)
+    G, h = _stack_ineq(G_lim, h_lim)
     return ControlProblem(P, q, G, h, None, None, lb, ub, n, "slack")
 
 
@@ -966,8 +957,3 @@ class FaultTolerantController:
         else:
             min_r = float(ft.r.min()) if self._protect_all else float(ft.r[protect].min())
         return ControlOutput(qdot, slack, ft, r, pos_err, ori_err, min_r)
-
-
-def measure_value(strategy: Strategy, ft: FaultTolerance, weights: Sequence[float] | FloatArray) -> float:
-    """The strategy's scalar measure of ``ft`` (see :meth:`Strategy.measure`)."""
-    return strategy.measure(ft, np.asarray(weights, dtype=np.float64))

@@ -21,7 +21,6 @@ Array layout: ``ds[i, k] = d s_i / d q_k`` (row ``i`` is the gradient of measure
 
 from __future__ import annotations
 
-import math
 from functools import cached_property
 from typing import NamedTuple
 
@@ -29,7 +28,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .errors import DimensionError
-from .measures import DEFAULT_ATOL, DEFAULT_RTOL, FaultTolerance, as_jacobian
+from .measures import DEFAULT_ATOL, DEFAULT_RTOL, FaultTolerance, as_jacobian, measures_from_svd
 
 __all__ = ["FaultToleranceGradient", "GradientLike", "LazyGradient", "R_DIRECTION", "fault_tolerance_gradient"]
 
@@ -102,15 +101,8 @@ class LazyGradient:
         self.n = n
         self.H = Hh
         U, s, Vt = np.linalg.svd(A, full_matrices=True)
-        sl = s.tolist()
-        thr = max(rtol * sl[0], atol) if sl else atol
-        p = 0 if (not sl or sl[0] <= atol) else sum(1 for x in sl if x > thr)
-        self.p = p
-        w = math.prod(sl[:p]) if p > 0 else 0.0
-        V2 = Vt[p:].T  # (n, n - p)
-        r = np.sqrt((V2 * V2).sum(axis=1))
-        np.minimum(r, 1.0, out=r)
-        self.measures = FaultTolerance(s, p, w, V2, r, r * w)
+        self.measures = measures_from_svd(s, Vt, rtol, atol)
+        p = self.p = self.measures.rank
         self.pinv: FloatArray = (Vt[:p].T / s[:p]) @ U[:, :p].T  # (n, m)
 
     @cached_property

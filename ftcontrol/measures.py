@@ -49,6 +49,7 @@ __all__ = [
     "fault_tolerant_joints",
     "intolerant_joints",
     "manipulability",
+    "measures_from_svd",
     "null_vector",
     "rank",
     "reduced_manipulability",
@@ -139,9 +140,11 @@ def as_jacobian(J: ArrayLike, *, name: str = "J") -> FloatArray:
 
 
 def _rank_from_sv(s: NDArray[np.floating[Any]], rtol: float, atol: float) -> int:
-    if s.size == 0 or s[0] <= atol:
+    sl = s.tolist()
+    if not sl or sl[0] <= atol:
         return 0
-    return int(np.count_nonzero(s > max(rtol * s[0], atol)))
+    thr = max(rtol * sl[0], atol)
+    return sum(1 for x in sl if x > thr)
 
 
 def rank(J: ArrayLike, *, rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL) -> int:
@@ -152,7 +155,7 @@ def rank(J: ArrayLike, *, rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL
 
 def _constrained_w(s: NDArray[np.floating[Any]], p: int) -> float:
     """Product of the ``p`` largest singular values (0.0 for ``p = 0``)."""
-    return float(np.prod(s[:p])) if p > 0 else 0.0
+    return math.prod(s[:p].tolist()) if p > 0 else 0.0
 
 
 def fault_tolerance(J: ArrayLike, *, rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL) -> FaultTolerance:
@@ -166,14 +169,21 @@ def fault_tolerance(J: ArrayLike, *, rtol: float = DEFAULT_RTOL, atol: float = D
         A :class:`FaultTolerance`. For ``n <= p`` (no redundancy) the null basis is empty and
         all ``r_i = 0``.
     """
-    A = as_jacobian(J)
-    n = A.shape[1]
-    _, s, Vt = np.linalg.svd(A, full_matrices=True)
+    _, s, Vt = np.linalg.svd(as_jacobian(J), full_matrices=True)
+    return measures_from_svd(s, Vt, rtol, atol)
+
+
+def measures_from_svd(
+    s: FloatArray, Vt: FloatArray, rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL
+) -> FaultTolerance:
+    """:class:`FaultTolerance` from the singular values ``s`` and the full ``(n, n)`` right
+    singular vectors ``Vt`` of a Jacobian (``numpy.linalg.svd(J, full_matrices=True)``):
+    the one place where the rank rule, ``w`` and ``r_i = ||N_i||`` are computed."""
     p = _rank_from_sv(s, rtol, atol)
     w = _constrained_w(s, p)
     V2 = Vt[p:].T.copy()  # (n, n - p)
-    r = np.sqrt(np.einsum("ij,ij->i", V2, V2)) if V2.shape[1] else np.zeros(n)
-    np.clip(r, 0.0, 1.0, out=r)
+    r = np.sqrt((V2 * V2).sum(axis=1))  # zeros when n - p = 0
+    np.minimum(r, 1.0, out=r)
     return FaultTolerance(s, p, w, V2, r, r * w)
 
 

@@ -126,9 +126,13 @@ def _actuators_for(model: mujoco.MjModel, kin: ArmKinematics, source: str) -> _A
 
 def _velocity_limits(model: mujoco.MjModel, kin: ArmKinematics, override: list[float] | float | None, source: str) -> FloatArray:
     if override is not None:
-        v = np.broadcast_to(np.asarray(override, dtype=float), (kin.n,)) if not isinstance(override, list) else np.asarray(override, float)
+        v = np.asarray(override, dtype=float)
+        if v.ndim == 0:  # one value for every joint
+            return np.full(kin.n, float(v))
         if v.shape != (kin.n,):
-            raise ScenarioError(f"needs {kin.n} values (one per joint), got {len(override)}", source=source, field="[controller].velocity_limits")  # type: ignore[arg-type]
+            raise ScenarioError(
+                f"needs {kin.n} values (one per joint), got {v.size}", source=source, field="[controller].velocity_limits"
+            )
         return v.copy()
     nid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_NUMERIC, "velocity_limits")
     if nid >= 0:

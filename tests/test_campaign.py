@@ -20,34 +20,17 @@ from ftcontrol.cli import main
 from ftcontrol.errors import InputError
 from ftcontrol.scenario import load_scenario
 
-MODEL = Path(__file__).resolve().parents[1] / "models" / "planar3r.xml"
+from conftest import snapshot, write_planar3r_scenario
+
 IIWA = Path(__file__).resolve().parents[1] / "models" / "kuka_iiwa14.xml"
 
 
 def _scenario(tmp_path: Path, name: str = "p3", duration: float = 0.8, noise: float = 0.02) -> Path:
-    """A short planar 3R scenario file (absolute model path), without failures."""
-    p = tmp_path / f"{name}.toml"
-    p.write_text(f"""
-name = "{name}"
-[model]
-path = "{MODEL.as_posix()}"
-site = "ee"
-task = "planar-xy"
-[path]
-type = "line"
-duration = {duration}
-offset = [-0.1, 0.1, 0.0]
-settle = 0.2
-[initial]
-mode = "q"
-q = [0.0, 1.5, -1.0]
-noise = {noise}
-""")
-    return p
+    """A short planar 3R scenario file without failures."""
+    return write_planar3r_scenario(tmp_path, name=name, duration=duration, noise=noise)
 
 
-def _snapshot(d: Path) -> dict[str, bytes]:
-    return {str(p.relative_to(d)): p.read_bytes() for p in sorted(d.rglob("*")) if p.is_file()} if d.exists() else {}
+_snapshot = snapshot
 
 
 def _rows(out: Path) -> list[dict[str, str]]:

@@ -12,35 +12,16 @@ from ftcontrol.compare import compare_strategies
 from ftcontrol.errors import InputError
 from ftcontrol.scenario import load_scenario
 
-MODEL = Path(__file__).resolve().parents[1] / "models" / "planar3r.xml"
+from conftest import snapshot, write_planar3r_scenario
+
 
 
 def _scenario(tmp_path: Path, duration: float = 1.0, failure: bool = True) -> Path:
-    """A short planar 3R scenario file pointing at the model by absolute path."""
-    text = f"""
-name = "p3"
-[model]
-path = "{MODEL.as_posix()}"
-site = "ee"
-task = "planar-xy"
-[path]
-type = "line"
-duration = {duration}
-offset = [-0.1, 0.1, 0.0]
-settle = 0.2
-[initial]
-mode = "q"
-q = [0.0, 1.5, -1.0]
-"""
-    if failure:
-        text += '[[failures]]\njoint = "j1"\ntime = 0.5\n'
-    p = tmp_path / "p3.toml"
-    p.write_text(text)
-    return p
+    """A short planar 3R scenario file, with a lock of j1 at 0.5 s unless ``failure`` is False."""
+    return write_planar3r_scenario(tmp_path, duration=duration, failure_time=0.5 if failure else None)
 
 
-def _snapshot(d: Path) -> dict[str, bytes]:
-    return {str(p.relative_to(d)): p.read_bytes() for p in sorted(d.rglob("*")) if p.is_file()}
+_snapshot = snapshot
 
 
 def test_compare_writes_table_plots_recordings(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

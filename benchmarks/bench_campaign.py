@@ -17,7 +17,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from ftcontrol.campaign import _execute_local, resolve_campaign
+from ftcontrol.experiments.campaign import _execute_local, resolve_campaign
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -37,7 +37,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from ftcontrol.controller import (  # noqa: E402
+from ftcontrol.control.controller import (  # noqa: E402
     STRATEGIES,
     ControllerConfig,
     FaultTolerantController,
@@ -45,8 +45,8 @@ from ftcontrol.controller import (  # noqa: E402
     build_control_problem,
     solve_control_problem,
 )
-from ftcontrol.gradients import fault_tolerance_gradient  # noqa: E402
-from ftcontrol.kinematics import ArmKinematics, load_model  # noqa: E402
+from ftcontrol.core.gradients import fault_tolerance_gradient  # noqa: E402
+from ftcontrol.core.kinematics import ArmKinematics, load_model  # noqa: E402
 
 MODEL = ROOT / "models" / "kuka_iiwa14.xml"
 
@@ -142,10 +142,10 @@ def bench_breakdown(steps: int) -> dict[str, float]:
 
 
 def bench_default_run() -> dict[str, float]:
-    from ftcontrol.run import run_scenario
-    from ftcontrol.scenario import default_scenario_path, load_scenario
+    from ftcontrol.experiments.runner import run_scenario
+    from ftcontrol.sim.scenario import default_scenario_path, load_scenario
 
-    import ftcontrol.recording as recording
+    import ftcontrol.io.rerun_log as recording
 
     sc = load_scenario(default_scenario_path())
     write_time: list[float] = []

@@ -22,9 +22,9 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from ftcontrol.gradients import fault_tolerance_gradient
-from ftcontrol.kinematics import ArmKinematics, load_model
-from ftcontrol.measures import fault_tolerance
+from ftcontrol.core.gradients import fault_tolerance_gradient
+from ftcontrol.core.kinematics import ArmKinematics, load_model
+from ftcontrol.core.measures import fault_tolerance
 
 ROOT = Path(__file__).resolve().parents[1]
 PROJECT_IIWA = ROOT / "models" / "kuka_iiwa14.xml"

@@ -14,8 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ftcontrol.run import run_scenario
-from ftcontrol.scenario import load_scenario
+from ftcontrol.experiments.runner import run_scenario
+from ftcontrol.sim.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -8,16 +8,16 @@ The measures and kinematics are importable from the top level::
 
     from ftcontrol import ArmKinematics, fault_tolerance, fault_tolerance_gradient, load_model
 
-The controller (:mod:`ftcontrol.controller`), the simulation (:mod:`ftcontrol.simulation`,
-:func:`ftcontrol.run.run_scenario`) and the logging (:mod:`ftcontrol.recording`) live in
+The controller (:mod:`ftcontrol.control.controller`), the simulation (:mod:`ftcontrol.sim.simulation`,
+:func:`ftcontrol.experiments.runner.run_scenario`) and the logging (:mod:`ftcontrol.io.rerun_log`) live in
 their own modules.
 """
 
 from __future__ import annotations
 
-from .gradients import FaultToleranceGradient, fault_tolerance_gradient
-from .kinematics import ArmKinematics, Task, load_model
-from .measures import (
+from ftcontrol.core.gradients import FaultToleranceGradient, fault_tolerance_gradient
+from ftcontrol.core.kinematics import ArmKinematics, Task, load_model
+from ftcontrol.core.measures import (
     FaultTolerance,
     WorstSet,
     expected_reduced_manipulability,

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import DimensionError, InputError
+from ftcontrol.errors import DimensionError, InputError
 
 __all__ = ["main", "build_parser"]
 
@@ -62,7 +62,7 @@ def analyze_report(
     J: np.ndarray, joint_names: Sequence[str], *, failures: int = 1, scale: float | None = None, extra: dict[str, Any] | None = None
 ) -> dict[str, Any]:
     """The ``ftcontrol analyze --json`` object for Jacobian ``J`` (see the README)."""
-    from .measures import all_set_relative_manipulability, fault_tolerance, intolerant_joints, worst_case_set
+    from ftcontrol.core.measures import all_set_relative_manipulability, fault_tolerance, intolerant_joints, worst_case_set
 
     ft = fault_tolerance(J)
     m, n = J.shape
@@ -135,7 +135,7 @@ def cmd_analyze(args: argparse.Namespace) -> int:
         names = [f"j{i + 1}" for i in range(J.shape[1])]
         rep = analyze_report(J, names, failures=args.failures)
     else:
-        from .kinematics import ArmKinematics, load_model
+        from ftcontrol.core.kinematics import ArmKinematics, load_model
 
         model = load_model(args.model)
         if args.scale is not None and not (math.isfinite(args.scale) and args.scale > 0):
@@ -164,7 +164,7 @@ def cmd_analyze(args: argparse.Namespace) -> int:
 def _resolve_scenario_path(arg: str | None) -> Path:
     if arg is not None:
         return Path(arg)
-    from .scenario import default_scenario_path
+    from ftcontrol.sim.scenario import default_scenario_path
 
     local = Path.cwd() / "scenarios" / "iiwa_pose_circle.toml"
     return local if local.is_file() else default_scenario_path()
@@ -213,12 +213,12 @@ def print_summary(s: dict[str, Any]) -> None:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from .run import run_scenario
-    from .scenario import load_scenario
+    from ftcontrol.experiments.runner import run_scenario
+    from ftcontrol.sim.scenario import load_scenario
 
     sc = load_scenario(_resolve_scenario_path(args.scenario))
     if args.strategy is not None:
-        from .controller import STRATEGIES
+        from ftcontrol.control.controller import STRATEGIES
 
         if args.strategy not in STRATEGIES:
             raise InputError(f"unknown strategy {args.strategy!r}; valid: {', '.join(STRATEGIES)}", field="--strategy")
@@ -242,7 +242,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 # ---------------------------------------------------------------------- figures / model
 def cmd_figures(args: argparse.Namespace) -> int:
-    from .figures import write_figures
+    from ftcontrol.experiments.figures import write_figures
 
     if args.resolution < 3:
         raise InputError(f"must be >= 3, got {args.resolution}", field="--resolution")
@@ -253,7 +253,7 @@ def cmd_figures(args: argparse.Namespace) -> int:
 
 
 def cmd_model_from_dh(args: argparse.Namespace) -> int:
-    from .dh import write_dh_model
+    from ftcontrol.io.dh import write_dh_model
 
     out = write_dh_model(args.table, args.output, modified=args.modified)
     print(f"wrote {out}")
@@ -262,13 +262,13 @@ def cmd_model_from_dh(args: argparse.Namespace) -> int:
 
 # ---------------------------------------------------------------------- compare / campaign
 def cmd_compare(args: argparse.Namespace) -> int:
-    from .compare import run_compare
+    from ftcontrol.experiments.compare import run_compare
 
     return run_compare(args)
 
 
 def cmd_campaign(args: argparse.Namespace) -> int:
-    from .campaign import run_campaign_cli
+    from ftcontrol.experiments.campaign import run_campaign_cli
 
     return run_campaign_cli(args)
 

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from ftcontrol.campaign import (
+from ftcontrol.experiments.campaign import (
     TIMING_COLUMNS,
     parse_times,
     plan_cells,
@@ -18,7 +18,7 @@ from ftcontrol.campaign import (
 )
 from ftcontrol.cli import main
 from ftcontrol.errors import InputError
-from ftcontrol.scenario import load_scenario
+from ftcontrol.sim.scenario import load_scenario
 
 from conftest import snapshot, write_planar3r_scenario
 

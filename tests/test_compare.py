@@ -8,9 +8,9 @@ from pathlib import Path
 import pytest
 
 from ftcontrol.cli import main
-from ftcontrol.compare import compare_strategies
+from ftcontrol.experiments.compare import compare_strategies
 from ftcontrol.errors import InputError
-from ftcontrol.scenario import load_scenario
+from ftcontrol.sim.scenario import load_scenario
 
 from conftest import snapshot, write_planar3r_scenario
 
@@ -44,7 +44,7 @@ def test_compare_writes_table_plots_recordings(tmp_path: Path, capsys: pytest.Ca
 
 def test_compare_library_all_skips_pairwise(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     sc = load_scenario(_scenario(tmp_path, duration=0.5, failure=False))
-    from ftcontrol import compare
+    from ftcontrol.experiments import compare
 
     # 'all' skips pairwise-maximin (one degree of redundancy) with a note
     names = compare.resolve_strategies(sc, None)

@@ -1,7 +1,7 @@
-"""Tests of ftcontrol.dh: DH table reading and the DH -> MJCF builder.
+"""Tests of ftcontrol.io.dh: DH table reading and the DH -> MJCF builder.
 
 The truth is the product of DH transforms written out independently here with numpy
-(the textbook closed-form matrices), not ftcontrol.dh.dh_transform.
+(the textbook closed-form matrices), not ftcontrol.io.dh.dh_transform.
 """
 
 from __future__ import annotations
@@ -15,8 +15,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from ftcontrol import dh
-from ftcontrol.dh import DHRow, DHTable, dh_to_mjcf, read_dh_table, write_dh_model
+from ftcontrol.io import dh
+from ftcontrol.io.dh import DHRow, DHTable, dh_to_mjcf, read_dh_table, write_dh_model
 from ftcontrol.errors import DHTableError, InputError, ModelError
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -1,4 +1,4 @@
-"""Tests of :mod:`ftcontrol.figures` (Fig. 3 / Fig. 4 of Roberts & Maciejewski 1996)."""
+"""Tests of :mod:`ftcontrol.experiments.figures` (Fig. 3 / Fig. 4 of Roberts & Maciejewski 1996)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ftcontrol.figures import (
+from ftcontrol.experiments.figures import (
     CSV_NAME,
     FIG3_NAME,
     FIG4_NAME,
@@ -18,7 +18,7 @@ from ftcontrol.figures import (
     planar3r_null_vector,
     write_figures,
 )
-from ftcontrol.measures import fault_tolerance, null_vector
+from ftcontrol.core.measures import fault_tolerance, null_vector
 
 INV_SQRT3 = 1.0 / math.sqrt(3.0)
 

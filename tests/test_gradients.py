@@ -3,7 +3,7 @@
 (a) Random smooth matrix functions ``J(q) = A0 + sum_k (B_k sin q_k + C_k cos q_k)`` whose
     Hessian ``H[k] = B_k cos q_k - C_k sin q_k`` is known in closed form;
 (b) real arms: the MJCF models in ``models/*.xml`` and the MuJoCo Menagerie iiwa 14,
-    with ``H`` from :class:`ftcontrol.kinematics.ArmKinematics` and the finite
+    with ``H`` from :class:`ftcontrol.core.kinematics.ArmKinematics` and the finite
     differences taken on the measures of the Jacobians at ``q +- h e_k``.
 """
 
@@ -20,9 +20,9 @@ from hypothesis import strategies as st
 from numpy.typing import NDArray
 
 from ftcontrol.errors import DimensionError
-from ftcontrol.gradients import fault_tolerance_gradient
-from ftcontrol.kinematics import ArmKinematics, load_model
-from ftcontrol.measures import fault_tolerance
+from ftcontrol.core.gradients import fault_tolerance_gradient
+from ftcontrol.core.kinematics import ArmKinematics, load_model
+from ftcontrol.core.measures import fault_tolerance
 
 FloatArray = NDArray[np.float64]
 
@@ -35,7 +35,7 @@ H_STEP = 1e-6
 def fd_measures(Jfun: Callable[[FloatArray], FloatArray], q: FloatArray, h: float = H_STEP) -> dict[str, FloatArray]:
     """Central differences of ``s = r^2``, ``r``, ``w`` and ``w_i`` in every joint direction.
 
-    Returns arrays laid out like :class:`~ftcontrol.gradients.FaultToleranceGradient`:
+    Returns arrays laid out like :class:`~ftcontrol.core.gradients.FaultToleranceGradient`:
     ``ds[i, k] = d s_i / d q_k`` etc."""
     n = q.size
     out = {"ds": np.zeros((n, n)), "dr": np.zeros((n, n)), "dw": np.zeros(n), "dw_reduced": np.zeros((n, n))}

@@ -1,4 +1,4 @@
-"""Tests of :mod:`ftcontrol.kinematics`: Jacobians, analytic kinematic Hessians, tasks,
+"""Tests of :mod:`ftcontrol.core.kinematics`: Jacobians, analytic kinematic Hessians, tasks,
 scaling and input errors.
 
 The analytic Hessian ``ArmKinematics.evaluate(q).H`` is checked against
@@ -19,8 +19,8 @@ import pytest
 from numpy.typing import NDArray
 
 from ftcontrol.errors import DimensionError, InputError, JointError, ModelError
-from ftcontrol.kinematics import ArmKinematics, Task, load_model
-from ftcontrol.measures import fault_tolerance
+from ftcontrol.core.kinematics import ArmKinematics, Task, load_model
+from ftcontrol.core.measures import fault_tolerance
 
 FloatArray = NDArray[np.float64]
 

@@ -1,4 +1,4 @@
-"""Tests of :mod:`ftcontrol.measures` against independent truth.
+"""Tests of :mod:`ftcontrol.core.measures` against independent truth.
 
 Every expected value here is either a number from the paper (Roberts & Maciejewski 1996,
 see ``SPEC.md``), a closed form derived by hand, or a brute-force computation done in the
@@ -17,10 +17,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.typing import NDArray
 
-from ftcontrol import measures
+from ftcontrol.core import measures
 from ftcontrol.errors import DimensionError, InputError, JointError
-from ftcontrol.gradients import fault_tolerance_gradient
-from ftcontrol.measures import (
+from ftcontrol.core.gradients import fault_tolerance_gradient
+from ftcontrol.core.measures import (
     DEFAULT_ATOL,
     DEFAULT_RTOL,
     all_set_relative_manipulability,

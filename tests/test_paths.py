@@ -1,4 +1,4 @@
-"""Tests of ftcontrol.paths: end-effector target paths."""
+"""Tests of ftcontrol.sim.trajectories: end-effector target paths."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from ftcontrol.errors import ScenarioError
-from ftcontrol.paths import (
+from ftcontrol.sim.trajectories import (
     ALLOWED_KEYS,
     PATH_TYPES,
     CirclePath,

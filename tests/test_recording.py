@@ -1,4 +1,4 @@
-"""Tests of :mod:`ftcontrol.recording`: write a synthetic run, read it back with the Rerun SDK."""
+"""Tests of :mod:`ftcontrol.io.rerun_log`: write a synthetic run, read it back with the Rerun SDK."""
 
 from __future__ import annotations
 
@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 from rerun.chunk import RrdReader
 
-from ftcontrol.kinematics import ArmKinematics
-from ftcontrol.record import FailureEvent, RunRecord
-from ftcontrol.recording import (
+from ftcontrol.core.kinematics import ArmKinematics
+from ftcontrol.sim.trace import FailureEvent, RunRecord
+from ftcontrol.io.rerun_log import (
     APPLICATION_ID,
     ENTITY_PATHS,
     INCOMPLETE_MESSAGE,

@@ -10,8 +10,8 @@ import pytest
 
 from ftcontrol import cli
 from ftcontrol.errors import InputError, ScenarioError
-from ftcontrol.scenario import load_scenario
-from ftcontrol.simulation import build_simulation
+from ftcontrol.sim.scenario import load_scenario
+from ftcontrol.sim.simulation import build_simulation
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIOS = ROOT / "scenarios"

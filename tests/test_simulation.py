@@ -15,12 +15,12 @@ import pytest
 from numpy.typing import NDArray
 
 from ftcontrol import cli
-from ftcontrol.controller import FaultTolerantController
-from ftcontrol.kinematics import ArmKinematics
-from ftcontrol.recording import read_series, read_text_log_entries
-from ftcontrol.run import RunResult, run_scenario
-from ftcontrol.scenario import Scenario, load_scenario, scenario_from_dict
-from ftcontrol.simulation import build_simulation
+from ftcontrol.control.controller import FaultTolerantController
+from ftcontrol.core.kinematics import ArmKinematics
+from ftcontrol.io.rerun_log import read_series, read_text_log_entries
+from ftcontrol.experiments.runner import RunResult, run_scenario
+from ftcontrol.sim.scenario import Scenario, load_scenario, scenario_from_dict
+from ftcontrol.sim.simulation import build_simulation
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIOS = ROOT / "scenarios"

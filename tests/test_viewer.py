@@ -25,9 +25,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from ftcontrol.kinematics import ArmKinematics
-from ftcontrol.record import FailureEvent, RunRecord
-from ftcontrol.recording import TIMELINE, write_recording
+from ftcontrol.core.kinematics import ArmKinematics
+from ftcontrol.sim.trace import FailureEvent, RunRecord
+from ftcontrol.io.rerun_log import TIMELINE, write_recording
 
 pytestmark = pytest.mark.viewer
 

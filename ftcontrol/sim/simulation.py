@@ -36,14 +36,14 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from .controller import ControllerConfig, FaultTolerantController, make_strategy
-from .errors import InputError, ModelError, ScenarioError
-from .kinematics import ArmKinematics, load_model
-from .measures import fault_tolerance
-from .paths import Path as TargetPath
-from .paths import make_path
-from .record import FailureEvent, RunRecord
-from .scenario import Scenario
+from ftcontrol.control.controller import ControllerConfig, FaultTolerantController, make_strategy
+from ftcontrol.errors import InputError, ModelError, ScenarioError
+from ftcontrol.core.kinematics import ArmKinematics, load_model
+from ftcontrol.core.measures import fault_tolerance
+from ftcontrol.sim.trajectories import Path as TargetPath
+from ftcontrol.sim.trajectories import make_path
+from ftcontrol.sim.trace import FailureEvent, RunRecord
+from ftcontrol.sim.scenario import Scenario
 
 __all__ = ["FailureSpec", "Simulation", "build_simulation", "LOCK_SOLREF_FACTOR"]
 

@@ -43,7 +43,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .errors import DimensionError, ScenarioError
+from ftcontrol.errors import DimensionError, ScenarioError
 
 __all__ = [
     "ALLOWED_KEYS",

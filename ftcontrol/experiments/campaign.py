@@ -22,7 +22,7 @@ Output folder (default ``runs/campaign-<scenario name>``)
     ``results.csv``    one row per finished cell, appended (and flushed) as cells finish:
     :data:`CELL_COLUMNS` then :data:`METRIC_COLUMNS` (the run summary's scalars,
     flattened: ``tracking.pre_failure.rms_position`` -> ``pre_rms_position``...; metres,
-    radians, seconds as in :mod:`ftcontrol.summary`), then ``error`` (empty unless the
+    radians, seconds as in :mod:`ftcontrol.io.summary`), then ``error`` (empty unless the
     cell's simulation raised). Columns :data:`TIMING_COLUMNS` depend on the machine;
     all others are identical whatever the number of workers or the backend.
     ``report.md`` and ``heatmap_<strategy>.png`` (:func:`write_report`).
@@ -53,9 +53,9 @@ from typing import Any
 
 import numpy as np
 
-from .errors import InputError
-from .summary import csv_value
-from .scenario import Scenario, load_scenario
+from ftcontrol.errors import InputError
+from ftcontrol.io.summary import csv_value
+from ftcontrol.sim.scenario import Scenario, load_scenario
 
 __all__ = [
     "CELL_COLUMNS",
@@ -244,7 +244,7 @@ def run_cell(scenario_path: str, cell: Cell) -> dict[str, Any]:
     A simulation that raises leaves the metrics empty and the message in ``error``; a
     Ctrl-C propagates.
     """
-    from .run import run_scenario
+    from ftcontrol.experiments.runner import run_scenario
 
     sc = _load_cached(scenario_path)
     row: dict[str, Any] = {
@@ -374,8 +374,8 @@ def resolve_campaign(
         ``failures=2`` on an arm with fewer than two degrees of redundancy, a strategy
         named explicitly that the arm cannot use, a bad scenario.
     """
-    from .compare import parse_strategies, resolve_strategies
-    from .simulation import build_simulation
+    from ftcontrol.experiments.compare import parse_strategies, resolve_strategies
+    from ftcontrol.sim.simulation import build_simulation
 
     p = Path(scenario_path)
     sc = load_scenario(p)
@@ -503,7 +503,7 @@ def _execute_ray(path: str, cells: list[Cell], workers: int, address: str | None
         import ray
     except ImportError:
         raise InputError("install the ray extra: pip install 'ftcontrol[ray]'", field="--backend ray") from None
-    root = str(Path(__file__).resolve().parents[1])
+    root = str(Path(__file__).resolve().parents[2])
     pp = os.pathsep.join([root, *([os.environ["PYTHONPATH"]] if os.environ.get("PYTHONPATH") else [])])
     runtime_env = {"env_vars": {"PYTHONPATH": pp}}
     started = not ray.is_initialized()
@@ -560,7 +560,7 @@ def run_campaign(
             raise InputError("install the ray extra: pip install 'ftcontrol[ray]'", field="--backend ray") from None
     out = plan.out_dir
     out.mkdir(parents=True, exist_ok=True)
-    from .summary import write_json_atomic
+    from ftcontrol.io.summary import write_json_atomic
 
     man_path = out / "campaign.json"
     if not man_path.exists():

@@ -14,7 +14,7 @@ A scenario says which arm, which task, which path, which controller and which fa
 
     [path]
     type = "circle"                    # hold | line | circle | figure-eight | waypoints
-    duration = 8.0                     # s; more keys per type (see ftcontrol.paths)
+    duration = 8.0                     # s; more keys per type (see ftcontrol.sim.trajectories)
     radius = 0.12
     normal = [0, 0, 1]
     tolerance = 0.005                  # m, decides task_completed (default 5 mm)
@@ -22,7 +22,7 @@ A scenario says which arm, which task, which path, which controller and which fa
     settle = 0.5                       # s simulated after the path ends (default)
 
     [controller]
-    strategy = "relative-maximin"      # see ftcontrol.controller.STRATEGIES
+    strategy = "relative-maximin"      # see ftcontrol.control.controller.STRATEGIES
     rate = 100.0                       # Hz
     solver = "daqp"                    # daqp | osqp
     # gain, position_gain, orientation_gain, softmin_beta, weights, limit_gain,
@@ -52,12 +52,12 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from .controller import STRATEGIES, ControllerConfig
-from .errors import ScenarioError
+from ftcontrol.control.controller import STRATEGIES, ControllerConfig
+from ftcontrol.errors import ScenarioError
 
 __all__ = ["Scenario", "load_scenario", "default_scenario_path", "SCENARIO_DIR"]
 
-SCENARIO_DIR = Path(__file__).resolve().parent.parent / "scenarios"
+SCENARIO_DIR = Path(__file__).resolve().parents[2] / "scenarios"
 
 
 def _finite(v: Any, info: Any) -> Any:
@@ -85,7 +85,7 @@ class ModelSection(_Strict):
 
 
 class ControllerSection(_Strict):
-    """``[controller]``: see :class:`ftcontrol.controller.ControllerConfig` for meanings."""
+    """``[controller]``: see :class:`ftcontrol.control.controller.ControllerConfig` for meanings."""
 
     strategy: str = "relative-maximin"
     rate: float = Field(default=100.0, gt=0)
@@ -267,7 +267,7 @@ class Scenario(_Strict):
         return self.duration + self.settle
 
     def path_spec(self) -> dict[str, Any]:
-        """The ``[path]`` table without the evaluation keys, for :func:`ftcontrol.paths.make_path`."""
+        """The ``[path]`` table without the evaluation keys, for :func:`ftcontrol.sim.trajectories.make_path`."""
         return {k: v for k, v in self.path.items() if k not in ("tolerance", "orientation_tolerance", "settle")}
 
     def with_overrides(self, **changes: Any) -> Scenario:

@@ -36,7 +36,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .errors import DimensionError, JointError
+from ftcontrol.errors import DimensionError, JointError
 
 __all__ = [
     "DEFAULT_ATOL",

@@ -8,7 +8,7 @@ folder (default ``runs/compare-<scenario name>``) receives::
                                      application id "ftcontrol" and the recording name
                                      "<scenario> [<strategy>]", so ``rerun */run.rrd``
                                      opens them side by side
-    <strategy>/summary.json          the run summary (ftcontrol.summary)
+    <strategy>/summary.json          the run summary (ftcontrol.io.summary)
     min_r.png, w.png, tracking_error.png
                                      one line per strategy over simulated time, failure
                                      times marked by labelled dashed vertical lines
@@ -32,10 +32,10 @@ from typing import Any
 
 import numpy as np
 
-from .controller import STRATEGIES
-from .errors import InputError, ScenarioError
-from .summary import csv_value
-from .scenario import Scenario, load_scenario
+from ftcontrol.control.controller import STRATEGIES
+from ftcontrol.errors import InputError, ScenarioError
+from ftcontrol.io.summary import csv_value
+from ftcontrol.sim.scenario import Scenario, load_scenario
 
 __all__ = [
     "COLUMNS",
@@ -97,7 +97,7 @@ def resolve_strategies(
     skipped with a printed note. A strategy named explicitly that the arm cannot use is an
     :class:`InputError`. Other scenario errors propagate unchanged.
     """
-    from .simulation import build_simulation
+    from ftcontrol.sim.simulation import build_simulation
 
     explicit = strategies is not None
     names = list(STRATEGIES) if strategies is None else list(strategies)
@@ -251,7 +251,7 @@ def _write_plots(out_dir: Path, series: dict[str, dict[str, np.ndarray]], failur
 # ---------------------------------------------------------------------------- running
 def _run_one(payload: tuple[dict[str, Any], str, str, str | None, bool, str]) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     """Run one strategy (picklable entry point for worker processes)."""
-    from .run import run_scenario
+    from ftcontrol.experiments.runner import run_scenario
 
     data, source, strategy, out, log, recording_name = payload
     sc = Scenario.model_validate({**data, "source": source})

@@ -1,7 +1,7 @@
 """Analytic gradients of the fault-tolerance measures with respect to the joint angles.
 
 Given the task Jacobian ``J`` (``m x n``) and its kinematic Hessian ``H`` (``n x m x n``,
-``H[k] = dJ/dq_k``, see :mod:`ftcontrol.kinematics`), with ``J^+`` the (rank-``p``
+``H[k] = dJ/dq_k``, see :mod:`ftcontrol.core.kinematics`), with ``J^+`` the (rank-``p``
 truncated) pseudo-inverse and ``P = I - J^+ J`` the null-space projector:
 
 * ``s_i = r_i^2 = P_ii``:  ``ds_i/dq_k = -2 [J^+ H[k] P]_ii``;
@@ -27,8 +27,8 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .errors import DimensionError
-from .measures import DEFAULT_ATOL, DEFAULT_RTOL, FaultTolerance, as_jacobian, measures_from_svd
+from ftcontrol.errors import DimensionError
+from ftcontrol.core.measures import DEFAULT_ATOL, DEFAULT_RTOL, FaultTolerance, as_jacobian, measures_from_svd
 
 __all__ = ["FaultToleranceGradient", "GradientLike", "LazyGradient", "R_DIRECTION", "fault_tolerance_gradient"]
 
@@ -43,7 +43,7 @@ class FaultToleranceGradient(NamedTuple):
     """Measures and their joint-space gradients at one configuration.
 
     Attributes:
-        measures: the :class:`~ftcontrol.measures.FaultTolerance` values.
+        measures: the :class:`~ftcontrol.core.measures.FaultTolerance` values.
         pinv: ``(n, m)`` pseudo-inverse ``J^+`` (rank-truncated).
         projector: ``(n, n)`` null-space projector ``P = I - J^+ J``.
         ds: ``(n, n)``, ``ds[i, k] = d(r_i^2)/dq_k``.

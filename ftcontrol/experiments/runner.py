@@ -7,10 +7,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .record import RunRecord
-from .scenario import Scenario
-from .simulation import Simulation, build_simulation
-from .summary import summarize, write_json_atomic
+from ftcontrol.sim.trace import RunRecord
+from ftcontrol.sim.scenario import Scenario
+from ftcontrol.sim.simulation import Simulation, build_simulation
+from ftcontrol.io.summary import summarize, write_json_atomic
 
 __all__ = ["RunResult", "run_scenario", "summary_of"]
 
@@ -91,7 +91,7 @@ def run_scenario(
     rrd_path = summary_path = None
     if out_dir is not None:
         if log:
-            from .recording import write_recording
+            from ftcontrol.io.rerun_log import write_recording
 
             rrd_path = out_dir / "run.rrd"
             tmp = out_dir / f".run.{os.getpid()}.tmp.rrd"
@@ -107,7 +107,7 @@ def run_scenario(
             )
             os.replace(tmp, rrd_path)
             if spawn:
-                from .recording import spawn_viewer
+                from ftcontrol.io.rerun_log import spawn_viewer
 
                 spawn_viewer(rrd_path)
         summary_path = out_dir / "summary.json"

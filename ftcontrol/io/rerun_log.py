@@ -1,6 +1,6 @@
 """Write one simulated run as a Rerun recording (``.rrd``) and read series back from it.
 
-:func:`write_recording` turns a :class:`~ftcontrol.record.RunRecord` into a Rerun 0.41
+:func:`write_recording` turns a :class:`~ftcontrol.sim.trace.RunRecord` into a Rerun 0.41
 recording on a single timeline ``sim_time`` (a duration, seconds of simulated time):
 
 * the arm's geometry, logged once with :mod:`rerun_loader_mjcf` (meshes, primitives and
@@ -43,8 +43,8 @@ from numpy.typing import NDArray
 from rerun.chunk import RrdReader
 from rerun_loader_mjcf import MJCFLogger
 
-from .kinematics import ArmKinematics
-from .record import RunRecord
+from ftcontrol.core.kinematics import ArmKinematics
+from ftcontrol.sim.trace import RunRecord
 
 __all__ = [
     "APPLICATION_ID",

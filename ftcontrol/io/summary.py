@@ -1,4 +1,4 @@
-"""Run summaries (``summary.json``) computed from a :class:`~ftcontrol.record.RunRecord`.
+"""Run summaries (``summary.json``) computed from a :class:`~ftcontrol.sim.trace.RunRecord`.
 
 Format (all errors in metres / radians, times in seconds; ``null`` where undefined)::
 
@@ -41,7 +41,7 @@ from typing import Any
 
 import numpy as np
 
-from .record import RunRecord
+from ftcontrol.sim.trace import RunRecord
 
 __all__ = ["SUMMARY_FORMAT", "csv_value", "summarize", "tracking_stats", "write_json_atomic"]
 

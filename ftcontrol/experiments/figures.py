@@ -26,9 +26,9 @@ Singular configurations: ``J`` loses rank where all links are collinear,
 ``t2, t3 in {0, +-pi}`` (9 grid points). There ``n = 0``, ``w = 0`` and the full-task
 measures of the paper are undefined; the grid stores ``min_w = min_r = 0`` (the limit along
 the zero lines through these points, and the value of the full-rank formulas), whereas
-:func:`ftcontrol.measures.fault_tolerance` would report the *constrained* measures of the
+:func:`ftcontrol.core.measures.fault_tolerance` would report the *constrained* measures of the
 paper's Section V. A point counts as singular with the same rule as
-:func:`ftcontrol.measures.fault_tolerance`: ``sigma_2 <= DEFAULT_RTOL * sigma_1``.
+:func:`ftcontrol.core.measures.fault_tolerance`: ``sigma_2 <= DEFAULT_RTOL * sigma_1``.
 """
 
 from __future__ import annotations
@@ -42,7 +42,7 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from .measures import DEFAULT_RTOL
+from ftcontrol.core.measures import DEFAULT_RTOL
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -220,7 +220,7 @@ def write_figures(out_dir: Path, resolution: int = 361) -> list[Path]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m ftcontrol.figures OUT_DIR [--resolution R]``: write the figures."""
+    """``python -m ftcontrol.experiments.figures OUT_DIR [--resolution R]``: write the figures."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0] if __doc__ else None)
     ap.add_argument("out_dir", type=Path)
     ap.add_argument("--resolution", type=int, default=361)

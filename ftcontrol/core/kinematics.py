@@ -30,7 +30,7 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .errors import DimensionError, InputError, JointError, ModelError
+from ftcontrol.errors import DimensionError, InputError, JointError, ModelError
 
 __all__ = ["ArmKinematics", "KinematicState", "Task", "load_model", "TASK_ROW_NAMES"]
 
@@ -407,7 +407,7 @@ class ArmKinematics:
         (``[-pi, pi]`` where unlimited) with a fixed ``seed``; ``working`` (bool mask) restricts
         the Jacobian to those columns. Returns indices into the arm's joints.
         """
-        from .measures import fault_tolerance
+        from ftcontrol.core.measures import fault_tolerance
 
         mask = np.ones(self.n, dtype=bool) if working is None else np.asarray(working, dtype=bool)
         idx = np.flatnonzero(mask)

@@ -61,10 +61,10 @@ import numpy as np
 import qpsolvers
 from numpy.typing import NDArray
 
-from .errors import InputError
-from .gradients import GradientLike, LazyGradient
-from .kinematics import ArmKinematics
-from .measures import FaultTolerance, fault_tolerance, worst_case_set
+from ftcontrol.errors import InputError
+from ftcontrol.core.gradients import GradientLike, LazyGradient
+from ftcontrol.core.kinematics import ArmKinematics
+from ftcontrol.core.measures import FaultTolerance, fault_tolerance, worst_case_set
 
 __all__ = [
     "STRATEGIES",
@@ -300,7 +300,7 @@ class RelativeMaximin(Strategy):
     The constraints linearise ``r_i`` itself rather than ``s_i = r_i^2``: ``grad s_i``
     vanishes wherever ``r_i = 0`` (e.g. every in-plane joint of a 7-DOF arm stretched in a
     plane), so an ``s``-epigraph could never leave such a configuration, while the
-    subgradient of ``r_i`` (:mod:`ftcontrol.gradients`) points out of it.
+    subgradient of ``r_i`` (:mod:`ftcontrol.core.gradients`) points out of it.
     """
 
     name = "relative-maximin"

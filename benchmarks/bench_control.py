@@ -37,7 +37,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from ftcontrol.control.controller import (  # noqa: E402
+from ftcontrol.control import (  # noqa: E402
     STRATEGIES,
     ControllerConfig,
     FaultTolerantController,

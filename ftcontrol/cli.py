@@ -218,7 +218,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     sc = load_scenario(_resolve_scenario_path(args.scenario))
     if args.strategy is not None:
-        from ftcontrol.control.controller import STRATEGIES
+        from ftcontrol.control import STRATEGIES
 
         if args.strategy not in STRATEGIES:
             raise InputError(f"unknown strategy {args.strategy!r}; valid: {', '.join(STRATEGIES)}", field="--strategy")

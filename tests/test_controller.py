@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from numpy.typing import NDArray
 
-from ftcontrol.control.controller import (
+from ftcontrol.control import (
     STRATEGIES,
     ControllerConfig,
     FaultTolerantController,
@@ -492,7 +492,7 @@ def test_warm_osqp_matches_daqp_and_stays_warm() -> None:
 def test_pair_relative_gradients_match_finite_differences(model: str, task: str) -> None:
     """r_ij and its gradient against brute force: r_ij = sqrt(det(FJ FJ^T) / det(J J^T))
     with the two columns deleted, differentiated by central differences."""
-    from ftcontrol.control.controller import pair_relative_gradients
+    from ftcontrol.control import pair_relative_gradients
 
     kin = kinematics(model, task)
     rng = np.random.default_rng(5)
@@ -518,7 +518,7 @@ def test_pair_relative_subgradient_leaves_zero() -> None:
     """At the iiwa's planar home pose the in-plane pair (j2, j4) has r_24 = 0 under a
     position task; the subgradient is nonzero and a small step along it makes r_24 grow
     like its norm (brute force), whereas the gradient of r_24^2 vanishes."""
-    from ftcontrol.control.controller import pair_relative_gradients
+    from ftcontrol.control import pair_relative_gradients
 
     kin = kinematics("kuka_iiwa14.xml", "position")
     q = np.array([0.0, 0.5, 0.0, -1.5, 0.0, 1.1, 0.0])

@@ -15,7 +15,7 @@ import pytest
 from numpy.typing import NDArray
 
 from ftcontrol import cli
-from ftcontrol.control.controller import FaultTolerantController
+from ftcontrol.control import FaultTolerantController
 from ftcontrol.core.kinematics import ArmKinematics
 from ftcontrol.io.rerun_log import read_series, read_text_log_entries
 from ftcontrol.experiments.runner import RunResult, run_scenario

@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from ftcontrol.control.controller import STRATEGIES
+from ftcontrol.control import STRATEGIES
 from ftcontrol.errors import InputError, ScenarioError
 from ftcontrol.io.summary import csv_value
 from ftcontrol.sim.scenario import Scenario, load_scenario

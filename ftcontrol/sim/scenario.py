@@ -22,7 +22,7 @@ A scenario says which arm, which task, which path, which controller and which fa
     settle = 0.5                       # s simulated after the path ends (default)
 
     [controller]
-    strategy = "relative-maximin"      # see ftcontrol.control.controller.STRATEGIES
+    strategy = "relative-maximin"      # see ftcontrol.control.strategies.STRATEGIES
     rate = 100.0                       # Hz
     solver = "daqp"                    # daqp | osqp
     # gain, position_gain, orientation_gain, softmin_beta, weights, limit_gain,
@@ -52,8 +52,9 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from ftcontrol.control.controller import STRATEGIES, ControllerConfig
+from ftcontrol.control.config import ControllerConfig
 from ftcontrol.errors import ScenarioError
+from ftcontrol.validation import first_error
 
 __all__ = ["Scenario", "load_scenario", "default_scenario_path", "SCENARIO_DIR"]
 
@@ -82,79 +83,6 @@ class ModelSection(_Strict):
     joints: list[str] | None = None
 
     _fin = field_validator("scale")(_finite)
-
-
-class ControllerSection(_Strict):
-    """``[controller]``: see :class:`ftcontrol.control.controller.ControllerConfig` for meanings."""
-
-    strategy: str = "relative-maximin"
-    rate: float = Field(default=100.0, gt=0)
-    solver: str = "daqp"
-    gain: float = Field(default=5.0, ge=0)
-    secondary_speed: float = Field(default=0.5, gt=0)
-    position_gain: float = Field(default=20.0, ge=0)
-    orientation_gain: float = Field(default=20.0, ge=0)
-    softmin_beta: float = Field(default=20.0, gt=0)
-    weights: list[float] | None = None
-    limit_gain: float = Field(default=0.5, gt=0, le=1)
-    slack_weight: float = Field(default=1e4, gt=0)
-    damping: float = Field(default=1e-3, ge=0)
-    floor_avoidance: bool = True
-    floor_margin: float = Field(default=0.01, ge=0)
-    velocity_limits: list[float] | float | None = None
-
-    _fin = field_validator(
-        "rate", "gain", "secondary_speed", "position_gain", "orientation_gain", "softmin_beta", "weights", "limit_gain",
-        "slack_weight", "damping", "floor_margin", "velocity_limits",
-    )(_finite)
-
-    @field_validator("strategy")
-    @classmethod
-    def _strategy(cls, v: str) -> str:
-        if v not in STRATEGIES:
-            raise ValueError(f"unknown strategy {v!r}; valid: {', '.join(STRATEGIES)}")
-        return v
-
-    @field_validator("solver")
-    @classmethod
-    def _solver(cls, v: str) -> str:
-        if v not in ("daqp", "osqp"):
-            raise ValueError(f"unknown solver {v!r}; valid: daqp, osqp")
-        return v
-
-    @field_validator("weights")
-    @classmethod
-    def _weights(cls, v: list[float] | None) -> list[float] | None:
-        if v is not None and any(a < 0 for a in v):
-            raise ValueError(f"weights must be >= 0, got {v}")
-        return v
-
-    @field_validator("velocity_limits")
-    @classmethod
-    def _vlim(cls, v: list[float] | float | None) -> list[float] | float | None:
-        vals = v if isinstance(v, list) else ([] if v is None else [v])
-        if any(a <= 0 for a in vals):
-            raise ValueError(f"velocity limits must be > 0 rad/s, got {v}")
-        return v
-
-    def config(self, strategy: str | None = None) -> ControllerConfig:
-        """The :class:`ControllerConfig` (optionally with another strategy)."""
-        return ControllerConfig(
-            strategy=strategy or self.strategy,
-            rate=self.rate,
-            solver=self.solver,
-            position_gain=self.position_gain,
-            orientation_gain=self.orientation_gain,
-            gain=self.gain,
-            secondary_speed=self.secondary_speed,
-            softmin_beta=self.softmin_beta,
-            weights=None if self.weights is None else tuple(self.weights),
-            limit_gain=self.limit_gain,
-            slack_weight=self.slack_weight,
-            damping=self.damping,
-            floor_avoidance=self.floor_avoidance,
-            floor_margin=self.floor_margin,
-        )
 
 
 class InitialSection(_Strict):
@@ -206,7 +134,7 @@ class Scenario(_Strict):
     seed: int = 0
     model: ModelSection
     path: dict[str, Any]
-    controller: ControllerSection = ControllerSection()
+    controller: ControllerConfig = ControllerConfig()
     initial: InitialSection = InitialSection()
     failures: list[FailureSection] = []
     source: str = Field(default="<scenario>", exclude=True)
@@ -313,16 +241,8 @@ def scenario_from_dict(data: dict[str, Any], source: str = "<scenario>") -> Scen
     try:
         return Scenario.model_validate({**data, "source": source})
     except ValidationError as exc:
-        err = exc.errors()[0]
-        loc = tuple(x for x in err["loc"] if not (isinstance(x, str) and x.startswith("function-")))
-        msg = err["msg"]
-        if err["type"] == "extra_forbidden":
-            msg = "unknown key"
-        elif err["type"] == "missing":
-            msg = "missing required key"
-        msg = msg.removeprefix("Value error, ")
-        extra = f" (and {len(exc.errors()) - 1} more problem(s))" if len(exc.errors()) > 1 else ""
-        raise ScenarioError(msg + extra, source=source, field=_loc(loc)) from None
+        loc, msg = first_error(exc, Scenario)
+        raise ScenarioError(msg, source=source, field=_loc(loc)) from None
 
 
 def load_scenario(path: str | Path) -> Scenario:

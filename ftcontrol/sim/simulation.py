@@ -25,7 +25,6 @@ locked angle.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import time
 from collections.abc import Callable, Sequence
@@ -36,7 +35,9 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from ftcontrol.control.controller import ControllerConfig, FaultTolerantController, make_strategy
+from ftcontrol.control.config import ControllerConfig
+from ftcontrol.control import FaultTolerantController
+from ftcontrol.control.strategies import check_strategy, make_strategy
 from ftcontrol.errors import InputError, ModelError, ScenarioError
 from ftcontrol.core.kinematics import ArmKinematics, load_model
 from ftcontrol.core.measures import fault_tolerance
@@ -124,7 +125,7 @@ def _actuators_for(model: mujoco.MjModel, kin: ArmKinematics, source: str) -> _A
     return _Actuation(np.asarray(kinds), np.asarray(act_ids), np.asarray(ff))
 
 
-def _velocity_limits(model: mujoco.MjModel, kin: ArmKinematics, override: list[float] | float | None, source: str) -> FloatArray:
+def _velocity_limits(model: mujoco.MjModel, kin: ArmKinematics, override: tuple[float, ...] | float | None, source: str) -> FloatArray:
     if override is not None:
         v = np.asarray(override, dtype=float)
         if v.ndim == 0:  # one value for every joint
@@ -340,7 +341,7 @@ def optimize_start(
     quat0 = np.empty(4)
     mujoco.mju_mat2Quat(quat0, R0.reshape(-1))
     # kinematic pre-phase: no contact geometry needed
-    ctrl = FaultTolerantController(kin, dataclasses.replace(config, floor_avoidance=False), velocity_limits)
+    ctrl = FaultTolerantController(kin, config.with_changes(floor_avoidance=False), velocity_limits)
     zero = np.zeros(3)
     qq = q.copy()
     weights = ctrl.weights
@@ -379,7 +380,7 @@ def build_simulation(sc: Scenario, *, strategy: str | None = None) -> Simulation
     brake_ids = np.asarray(
         [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_EQUALITY, f"ftcontrol_brake_{nm}") for nm in kin.joint_names]
     )
-    config = sc.controller.config(strategy)
+    config = sc.controller if strategy is None else sc.controller.with_changes(strategy=strategy)
     if config.weights is not None and len(config.weights) != kin.n:
         raise ScenarioError(
             f"needs {kin.n} weights (one per joint: {', '.join(kin.joint_names)}), got {len(config.weights)}",
@@ -405,12 +406,9 @@ def build_simulation(sc: Scenario, *, strategy: str | None = None) -> Simulation
     if len(set(names)) != len(names):
         raise ScenarioError(f"a joint fails twice: {names}", source=src, field="[[failures]]")
     failures.sort(key=lambda f: f.time)
-    if (config.strategy == "pairwise-maximin") and kin.n - kin.m < 2:
-        raise ScenarioError(
-            f"pairwise-maximin needs two or more degrees of redundancy; this arm has {kin.n - kin.m}",
-            source=src,
-            field="[controller].strategy",
-        )
+    why = check_strategy(config.strategy, kin.n - kin.m)
+    if why is not None:
+        raise ScenarioError(why, source=src, field="[controller].strategy")
 
     q0 = _resolve_initial_q(sc, model, kin)
     if sc.initial.resolved_mode == "optimize":

@@ -1,0 +1,84 @@
+"""The limit protocol, in mink's manner: each limit returns its constraint rows over the
+working joints' velocities ``qdot`` (rad/s) and the controller adds them up.
+
+A limit gives box rows ``lb <= qdot <= ub`` (kept as bounds, which dense QP solvers handle
+natively) and/or general rows ``G qdot <= h``. :func:`combine_constraints` intersects the
+boxes and stacks the rows.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import NamedTuple, Protocol, runtime_checkable
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["Limit", "LimitConstraint", "WorkingJoints", "combine_constraints"]
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+
+class WorkingJoints(NamedTuple):
+    """The joints the controller commands (those it does not know to be locked).
+
+    Attributes:
+        index: ``(n_w,)`` indices into the arm's joints.
+        qpos_ids: ``(n_w,)`` their addresses in ``MjData.qpos``.
+        dof_ids: ``(n_w,)`` their addresses in ``MjData.qvel`` (columns of MuJoCo Jacobians).
+    """
+
+    index: IntArray
+    qpos_ids: IntArray
+    dof_ids: IntArray
+
+
+class LimitConstraint(NamedTuple):
+    """Rows over ``qdot`` of the working joints.
+
+    Attributes:
+        lb, ub: ``(n_w,)`` box bounds (rad/s), or None.
+        G, h: ``(k, n_w)`` and ``(k,)`` for ``G qdot <= h``, or None.
+    """
+
+    lb: FloatArray | None = None
+    ub: FloatArray | None = None
+    G: FloatArray | None = None
+    h: FloatArray | None = None
+
+
+@runtime_checkable
+class Limit(Protocol):
+    """A limit: told which joints work, it gives its rows at each control step."""
+
+    def set_working(self, working: WorkingJoints) -> None:
+        """Called once at start and after every detected failure."""
+
+    def compute_constraint(self, data: mujoco.MjData, dt: float) -> LimitConstraint:
+        """The rows at the state in ``data`` (positions and kinematics up to date) for a
+        control period ``dt`` (s)."""
+
+
+def combine_constraints(
+    constraints: Sequence[LimitConstraint], n: int
+) -> tuple[FloatArray, FloatArray, FloatArray | None, FloatArray | None]:
+    """Add limits up: ``lb = max_k lb_k``, ``ub = min_k ub_k`` (``-inf``/``inf`` where no limit
+    bounds a joint), and the ``G``, ``h`` rows stacked in order (None when there are none).
+    A single box is returned as it is."""
+    boxes = [c for c in constraints if c.lb is not None and c.ub is not None]
+    if len(boxes) == 1:
+        lb, ub = boxes[0].lb, boxes[0].ub
+        assert lb is not None and ub is not None
+    else:
+        lb, ub = np.full(n, -np.inf), np.full(n, np.inf)
+        for c in boxes:
+            np.maximum(lb, c.lb, out=lb)
+            np.minimum(ub, c.ub, out=ub)
+    rows = [c for c in constraints if c.G is not None and c.h is not None and c.G.shape[0] > 0]
+    if not rows:
+        return lb, ub, None, None
+    if len(rows) == 1:
+        return lb, ub, rows[0].G, rows[0].h
+    return lb, ub, np.vstack([c.G for c in rows]), np.concatenate([c.h for c in rows])  # type: ignore[misc]

@@ -1,0 +1,63 @@
+"""Redundancy-resolution strategies, one class each with one hook (:meth:`Strategy.qp_terms`),
+and the registry that names them.
+
+======================  ===========================================================
+``min-norm``            no secondary objective (minimum-norm velocity)
+``manipulability``      gradient ascent on ``log w`` (Yoshikawa; scale-invariant form)
+``relative-gradient``   gradient ascent on the active ``min_i r_i``
+``relative-softmin``    gradient ascent on ``-1/beta log sum exp(-beta r_i)``
+``relative-maximin``    epigraph QP on ``min_i r_i`` (``phi_i = r_i``)
+``reduced-maximin``     epigraph QP on ``min_i w_i`` (``phi_i = w_i / w``, w frozen)
+``weighted-min``        epigraph QP on ``min_i a_i r_i`` (paper eq. 9)
+``weighted-sum``        gradient ascent on ``sum_i a_i r_i`` (paper eq. 10)
+``pairwise-maximin``    epigraph QP on ``min_{i<j} r_ij`` (two failures; needs ``n - m >= 2``);
+                        falls back to ``relative-maximin`` once one degree of redundancy remains
+======================  ===========================================================
+
+Gradient strategies add ``c = -k g`` (so the null-space part is ``k P g``); epigraph
+strategies maximise ``t = phi_min + dt delta`` over the linearised measures, i.e. the rate
+``delta`` (1/s) at which the worst case improves, with the objective ``-k delta``; with a
+single active constraint this gives the same step ``k g`` as gradient ascent.
+"""
+
+from ftcontrol.control.strategies.ascent import Manipulability, MinNorm, RelativeGradient, RelativeSoftmin, WeightedSum
+from ftcontrol.control.strategies.base import Strategy, StrategyContext, StrategyTerms, ascent_terms, epigraph_terms
+from ftcontrol.control.strategies.maximin import ReducedMaximin, RelativeMaximin, WeightedMin
+from ftcontrol.control.strategies.pairwise import PairwiseMaximin, pair_gradients, pair_relative_gradients
+from ftcontrol.control.strategies.registry import (
+    STRATEGIES,
+    StrategyInfo,
+    applicable_strategies,
+    check_strategy,
+    get_strategy,
+    make_strategy,
+    register_strategy,
+    strategy_names,
+)
+
+__all__ = [
+    "STRATEGIES",
+    "Manipulability",
+    "MinNorm",
+    "PairwiseMaximin",
+    "ReducedMaximin",
+    "RelativeGradient",
+    "RelativeMaximin",
+    "RelativeSoftmin",
+    "Strategy",
+    "StrategyContext",
+    "StrategyInfo",
+    "StrategyTerms",
+    "WeightedMin",
+    "WeightedSum",
+    "applicable_strategies",
+    "ascent_terms",
+    "check_strategy",
+    "epigraph_terms",
+    "get_strategy",
+    "make_strategy",
+    "pair_gradients",
+    "pair_relative_gradients",
+    "register_strategy",
+    "strategy_names",
+]

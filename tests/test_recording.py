@@ -12,7 +12,7 @@ import pytest
 from rerun.chunk import RrdReader
 
 from ftcontrol.core.kinematics import ArmKinematics
-from ftcontrol.sim.trace import FailureEvent, RunRecord
+from ftcontrol.sim.trace import FailureEvent, RunTrace
 from ftcontrol.io.rerun_log import (
     APPLICATION_ID,
     ENTITY_PATHS,
@@ -75,13 +75,13 @@ def iiwa_model() -> tuple[mujoco.MjModel, Path]:
 def synthetic_record(
     kin: ArmKinematics, steps: int = 300, dt: float = 0.01, fail_joint: int = 1, fail_time: float | None = None,
     detection_delay: float = 0.05, with_orientation: bool = False,
-) -> RunRecord:
+) -> RunTrace:
     """A run with sinusoidal joint angles, the end effector from forward kinematics, the
     target slightly off it, and one locked-joint failure (default: a third of the way in)."""
     if fail_time is None:
         fail_time = round(steps / 3) * dt
     n = kin.n
-    rec = RunRecord.allocate(kin.joint_names, steps)
+    rec = RunTrace.allocate(kin.joint_names, steps)
     t = np.arange(steps) * dt
     q = 0.6 * np.sin(0.8 * t[:, None] + 0.7 * np.arange(n)[None, :])
     k_fail = int(round(fail_time / dt))
@@ -153,7 +153,7 @@ def body_name(model: mujoco.MjModel, body_id: int) -> str:
 
 
 @pytest.fixture(params=["planar", "iiwa"])
-def case(request: pytest.FixtureRequest, tmp_path: Path) -> tuple[mujoco.MjModel, Path, ArmKinematics, RunRecord]:
+def case(request: pytest.FixtureRequest, tmp_path: Path) -> tuple[mujoco.MjModel, Path, ArmKinematics, RunTrace]:
     if request.param == "planar":
         model, mpath = planar_model(tmp_path)
         kin = ArmKinematics(model, site="ee", task="planar-xy")

@@ -26,7 +26,7 @@ import numpy as np
 import pytest
 
 from ftcontrol.core.kinematics import ArmKinematics
-from ftcontrol.sim.trace import FailureEvent, RunRecord
+from ftcontrol.sim.trace import FailureEvent, RunTrace
 from ftcontrol.io.rerun_log import TIMELINE, write_recording
 
 pytestmark = pytest.mark.viewer
@@ -60,10 +60,10 @@ PLANAR_XML = """
 MENAGERIE_IIWA = Path(__file__).resolve().parents[1].parent / "shared/menagerie/kuka_iiwa_14/scene.xml"
 
 
-def _record(kin: ArmKinematics, steps: int = 200, dt: float = 0.01) -> RunRecord:
+def _record(kin: ArmKinematics, steps: int = 200, dt: float = 0.01) -> RunTrace:
     """A short synthetic run (sinusoidal joints, ee from forward kinematics, one failure)."""
     n = kin.n
-    rec = RunRecord.allocate(kin.joint_names, steps)
+    rec = RunTrace.allocate(kin.joint_names, steps)
     t = np.arange(steps) * dt
     q = 0.5 * np.sin(0.8 * t[:, None] + 0.7 * np.arange(n)[None, :])
     rec.t[:] = t
@@ -199,7 +199,7 @@ def _iiwa_orange(img: np.ndarray) -> np.ndarray:
     return (r > 150) & (g > 40) & (g < 0.6 * r) & (b < 40)
 
 
-def _write_pair(tmp_path: Path, model: mujoco.MjModel, mpath: Path, kin: ArmKinematics) -> tuple[Path, Path, RunRecord]:
+def _write_pair(tmp_path: Path, model: mujoco.MjModel, mpath: Path, kin: ArmKinematics) -> tuple[Path, Path, RunTrace]:
     rec = _record(kin)
     kw = dict(model=model, model_path=mpath, kinematics=kin, record=rec, recording_name="viewer test")
     with_arm = write_recording(tmp_path / "with_arm.rrd", **kw)

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ftcontrol.sim.trace import RunRecord
+from ftcontrol.sim.trace import RunTrace
 from ftcontrol.sim.scenario import Scenario
 from ftcontrol.sim.simulation import Simulation, build_simulation
 from ftcontrol.io.summary import summarize, write_json_atomic
@@ -27,13 +27,13 @@ class RunResult:
     """
 
     summary: dict[str, Any]
-    record: RunRecord
+    record: RunTrace
     simulation: Simulation
     rrd_path: Path | None
     summary_path: Path | None
 
 
-def summary_of(sim: Simulation, rec: RunRecord) -> dict[str, Any]:
+def summary_of(sim: Simulation, rec: RunTrace) -> dict[str, Any]:
     """The summary of a finished (or interrupted) simulation."""
     sc = sim.scenario
     kin = sim.kinematics

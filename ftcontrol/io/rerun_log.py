@@ -1,6 +1,6 @@
 """Write one simulated run as a Rerun recording (``.rrd``) and read series back from it.
 
-:func:`write_recording` turns a :class:`~ftcontrol.sim.trace.RunRecord` into a Rerun 0.41
+:func:`write_recording` turns a :class:`~ftcontrol.sim.trace.RunTrace` into a Rerun 0.41
 recording on a single timeline ``sim_time`` (a duration, seconds of simulated time):
 
 * the arm's geometry, logged once with :mod:`rerun_loader_mjcf` (meshes, primitives and
@@ -44,7 +44,7 @@ from rerun.chunk import RrdReader
 from rerun_loader_mjcf import MJCFLogger
 
 from ftcontrol.core.kinematics import ArmKinematics
-from ftcontrol.sim.trace import RunRecord
+from ftcontrol.sim.trace import RunTrace
 
 __all__ = [
     "APPLICATION_ID",
@@ -316,7 +316,7 @@ def write_recording(
     model: mujoco.MjModel,
     model_path: Path,
     kinematics: ArmKinematics,
-    record: RunRecord,
+    record: RunTrace,
     recording_name: str,
     target_path_points: np.ndarray | None = None,
     complete: bool = True,

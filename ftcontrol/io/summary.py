@@ -1,4 +1,4 @@
-"""Run summaries (``summary.json``) computed from a :class:`~ftcontrol.sim.trace.RunRecord`.
+"""Run summaries (``summary.json``) computed from a :class:`~ftcontrol.sim.trace.RunTrace`.
 
 Format (all errors in metres / radians, times in seconds; ``null`` where undefined)::
 
@@ -41,7 +41,7 @@ from typing import Any
 
 import numpy as np
 
-from ftcontrol.sim.trace import RunRecord
+from ftcontrol.sim.trace import RunTrace
 
 __all__ = ["SUMMARY_FORMAT", "csv_value", "summarize", "tracking_stats", "write_json_atomic"]
 
@@ -66,7 +66,7 @@ def tracking_stats(pos_err: np.ndarray, ori_err: np.ndarray) -> dict[str, float 
 
 
 def summarize(
-    rec: RunRecord,
+    rec: RunTrace,
     *,
     scenario: str,
     strategy: str,

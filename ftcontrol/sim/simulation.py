@@ -43,7 +43,7 @@ from ftcontrol.core.kinematics import ArmKinematics, load_model
 from ftcontrol.core.measures import fault_tolerance
 from ftcontrol.sim.trajectories import Path as TargetPath
 from ftcontrol.sim.trajectories import make_path
-from ftcontrol.sim.trace import FailureEvent, RunRecord
+from ftcontrol.sim.trace import FailureEvent, RunTrace
 from ftcontrol.sim.scenario import Scenario
 
 __all__ = ["FailureSpec", "Simulation", "build_simulation", "LOCK_SOLREF_FACTOR"]
@@ -170,7 +170,7 @@ class Simulation:
     substeps: int
     actuation: _Actuation
     brake_ids: NDArray[np.int64]
-    record: RunRecord = field(init=False)
+    record: RunTrace = field(init=False)
     complete: bool = field(default=False, init=False)
     wall_time: float = field(default=0.0, init=False)
 
@@ -179,7 +179,7 @@ class Simulation:
         """Actual control period: ``substeps * timestep`` (s)."""
         return self.substeps * float(self.model.opt.timestep)
 
-    def run(self, progress: Callable[[float], None] | None = None) -> RunRecord:
+    def run(self, progress: Callable[[float], None] | None = None) -> RunTrace:
         """Simulate until ``duration + settle``; a ``KeyboardInterrupt`` stops the run early
         and leaves :attr:`complete` False with the steps done so far in :attr:`record`.
 
@@ -191,7 +191,7 @@ class Simulation:
         n = kin.n
         h = float(m.opt.timestep)
         n_ctrl = int(math.ceil(sc.end_time / self.control_dt - 1e-9))
-        rec = RunRecord.allocate(kin.joint_names, n_ctrl)
+        rec = RunTrace.allocate(kin.joint_names, n_ctrl)
         self.record = rec
         q_ref = self.q0.copy()
         act = self.actuation

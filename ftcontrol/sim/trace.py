@@ -1,6 +1,6 @@
 """The time series of one simulated run, as plain arrays (one row per control step).
 
-:class:`RunRecord` is what the simulation produces and what the logging
+:class:`RunTrace` is what the simulation produces and what the logging
 (:mod:`ftcontrol.io.rerun_log`), the summary and the comparison plots consume. All
 positions are in metres (world frame), angles in radians, times in seconds of simulated
 time; quaternions are MuJoCo order ``(w, x, y, z)``.
@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["FailureEvent", "RunRecord"]
+__all__ = ["FailureEvent", "RunTrace"]
 
 FloatArray = NDArray[np.float64]
 
@@ -45,7 +45,7 @@ class FailureEvent:
 
 
 @dataclass
-class RunRecord:
+class RunTrace:
     """Per-control-step series of a run; arrays grow to ``T`` rows by :meth:`trim`.
 
     Attributes:
@@ -91,7 +91,7 @@ class RunRecord:
     size: int = 0
 
     @classmethod
-    def allocate(cls, joint_names: tuple[str, ...], capacity: int) -> RunRecord:
+    def allocate(cls, joint_names: tuple[str, ...], capacity: int) -> RunTrace:
         """Preallocate arrays for ``capacity`` control steps (NaN / False filled)."""
         n = len(joint_names)
         nan = np.nan
@@ -111,7 +111,7 @@ class RunRecord:
         """Number of arm joints."""
         return len(self.joint_names)
 
-    def trim(self) -> RunRecord:
+    def trim(self) -> RunTrace:
         """A copy holding only the first :attr:`size` rows."""
         k = self.size
         arrays = {
@@ -121,4 +121,4 @@ class RunRecord:
                 "min_r working locked slack at_limit"
             ).split()
         }
-        return RunRecord(self.joint_names, failures=list(self.failures), size=k, **arrays)
+        return RunTrace(self.joint_names, failures=list(self.failures), size=k, **arrays)

@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal, NamedTuple
 
@@ -30,6 +29,7 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ftcontrol.core.task import TASK_ROW_NAMES, Task
 from ftcontrol.errors import DimensionError, InputError, JointError, ModelError
 
 __all__ = ["ArmKinematics", "KinematicState", "Task", "load_model", "TASK_ROW_NAMES"]
@@ -40,94 +40,6 @@ FloatArray = NDArray[np.float64]
 _SKEW_POS = np.array([1, 2, 3, 5, 6, 7])
 _SKEW_ROWS = np.array([5, 4, 5, 3, 4, 3, 2, 1, 2, 0, 1, 0])
 _SKEW_SIGN = np.array([-1.0, 1.0, 1.0, -1.0, -1.0, 1.0] * 2)[:, None]
-
-TASK_ROW_NAMES: tuple[str, ...] = ("x", "y", "z", "rx", "ry", "rz")
-"""Names of the six spatial rows: linear x, y, z, angular x, y, z (world frame)."""
-
-_NAMED_TASKS: dict[str, tuple[int, ...]] = {
-    "pose": (0, 1, 2, 3, 4, 5),
-    "position": (0, 1, 2),
-    "planar-xy": (0, 1),
-}
-
-
-@dataclass(frozen=True)
-class Task:
-    """Which rows of the spatial Jacobian ``[v; omega]`` the task constrains.
-
-    Attributes:
-        name: ``"pose"`` (6 rows), ``"position"`` (3), ``"planar-xy"`` (2) or ``"rows"``.
-        rows: indices into ``(x, y, z, rx, ry, rz)``, strictly increasing.
-    """
-
-    name: str
-    rows: tuple[int, ...]
-
-    def __post_init__(self) -> None:
-        if not self.rows:
-            raise InputError("a task needs at least one row", field="task")
-        if any(not 0 <= r < 6 for r in self.rows) or list(self.rows) != sorted(set(self.rows)):
-            raise InputError(f"task rows must be distinct indices in 0..5, got {list(self.rows)}", field="task")
-
-    @classmethod
-    def parse(cls, spec: str | Sequence[int | str] | Task) -> Task:
-        """Build a task from ``"pose"``, ``"position"``, ``"planar-xy"``, a comma list of row
-        names or indices (``"x,y,rz"``, ``"0,1,5"``) or a sequence of them."""
-        if isinstance(spec, Task):
-            return spec
-        if isinstance(spec, str):
-            key = spec.strip().lower()
-            if key in _NAMED_TASKS:
-                return cls(key, _NAMED_TASKS[key])
-            items: list[int | str] = [t.strip() for t in key.split(",") if t.strip()]
-        else:
-            items = list(spec)
-        rows: list[int] = []
-        for it in items:
-            if isinstance(it, str) and it in TASK_ROW_NAMES:
-                rows.append(TASK_ROW_NAMES.index(it))
-            else:
-                try:
-                    rows.append(int(it))
-                except (TypeError, ValueError):
-                    raise InputError(
-                        f"unknown task {spec!r}: use pose, position, planar-xy or a list of rows from "
-                        f"{', '.join(TASK_ROW_NAMES)} (or 0..5)",
-                        field="task",
-                    ) from None
-        rows_t = tuple(sorted(set(rows)))
-        if len(rows_t) != len(rows):
-            raise InputError(f"task rows repeat: {items}", field="task")
-        for name, r in _NAMED_TASKS.items():
-            if r == rows_t:
-                return cls(name, r)
-        return cls("rows", rows_t)
-
-    @property
-    def m(self) -> int:
-        """Task dimension (number of rows)."""
-        return len(self.rows)
-
-    @property
-    def linear_rows(self) -> tuple[int, ...]:
-        """Positions (within the task) of the linear rows."""
-        return tuple(i for i, r in enumerate(self.rows) if r < 3)
-
-    @property
-    def angular_rows(self) -> tuple[int, ...]:
-        """Positions (within the task) of the angular rows."""
-        return tuple(i for i, r in enumerate(self.rows) if r >= 3)
-
-    @property
-    def has_orientation(self) -> bool:
-        """Whether the task constrains any angular velocity component."""
-        return bool(self.angular_rows)
-
-    def __str__(self) -> str:
-        if self.name != "rows":
-            return self.name
-        return ",".join(TASK_ROW_NAMES[r] for r in self.rows)
-
 
 class KinematicState(NamedTuple):
     """Task kinematics at one configuration.
@@ -161,6 +73,57 @@ def _joint_names(model: mujoco.MjModel, ids: Sequence[int]) -> list[str]:
     return [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, int(j)) or f"joint{int(j)}" for j in ids]
 
 
+def _site_id(model: mujoco.MjModel, site: str) -> int:
+    sid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, site)
+    if sid < 0:
+        names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_SITE, i) for i in range(model.nsite)]
+        raise ModelError(f"unknown site {site!r}; the model's sites are: {', '.join(n or '?' for n in names) or '(none)'}", field="site")
+    return int(sid)
+
+
+def _arm_chain(model: mujoco.MjModel, sid: int, site: str, joints: Sequence[str] | None) -> list[int]:
+    """The 1-dof (hinge or slide) joints from the world to the site's body, in tree order,
+    restricted to ``joints`` when given."""
+    chain: list[int] = []
+    body = int(model.site_bodyid[sid])
+    while body > 0:
+        start, num = int(model.body_jntadr[body]), int(model.body_jntnum[body])
+        for j in range(start + num - 1, start - 1, -1):
+            if int(model.jnt_type[j]) in (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)):
+                chain.append(j)
+        body = int(model.body_parentid[body])
+    chain.reverse()
+    chain_names = _joint_names(model, chain)
+    if joints is not None:
+        sel = []
+        for name in joints:
+            if name not in chain_names:
+                raise JointError(
+                    f"joint {name!r} is not a hinge or slide joint moving site {site!r}; "
+                    f"valid joints: {', '.join(chain_names)}",
+                    field="joints",
+                )
+            sel.append(chain[chain_names.index(name)])
+        chain = sorted(set(sel), key=chain.index)
+    if not chain:
+        raise JointError(f"no hinge or slide joint moves site {site!r}", field="site")
+    return chain
+
+
+def _ancestors(model: mujoco.MjModel, dof_ids: NDArray[np.int64]) -> NDArray[np.bool_]:
+    """``anc[k, c]``: arm joint ``k`` is a strict ancestor of arm joint ``c`` in the dof tree."""
+    n = len(dof_ids)
+    anc = np.zeros((n, n), dtype=bool)
+    pos = {int(d): i for i, d in enumerate(dof_ids)}
+    for c, dof in enumerate(dof_ids):
+        parent = int(model.dof_parentid[dof])
+        while parent >= 0:
+            if parent in pos:
+                anc[pos[parent], c] = True
+            parent = int(model.dof_parentid[parent])
+    return anc
+
+
 class ArmKinematics:
     """Jacobian, kinematic Hessian and reach of an arm at a site of a MuJoCo model.
 
@@ -189,37 +152,9 @@ class ArmKinematics:
     ) -> None:
         self.model = model
         self.site_name = site
-        sid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, site)
-        if sid < 0:
-            names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_SITE, i) for i in range(model.nsite)]
-            raise ModelError(f"unknown site {site!r}; the model's sites are: {', '.join(n or '?' for n in names) or '(none)'}", field="site")
-        self.site_id = int(sid)
+        self.site_id = _site_id(model, site)
         self.task = Task.parse(task)
-
-        # Chain of 1-dof joints from the world to the site's body, in tree order.
-        chain: list[int] = []
-        body = int(model.site_bodyid[sid])
-        while body > 0:
-            start, num = int(model.body_jntadr[body]), int(model.body_jntnum[body])
-            for j in range(start + num - 1, start - 1, -1):
-                if int(model.jnt_type[j]) in (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)):
-                    chain.append(j)
-            body = int(model.body_parentid[body])
-        chain.reverse()
-        chain_names = _joint_names(model, chain)
-        if joints is not None:
-            sel = []
-            for name in joints:
-                if name not in chain_names:
-                    raise JointError(
-                        f"joint {name!r} is not a hinge or slide joint moving site {site!r}; "
-                        f"valid joints: {', '.join(chain_names)}",
-                        field="joints",
-                    )
-                sel.append(chain[chain_names.index(name)])
-            chain = sorted(set(sel), key=chain.index)
-        if not chain:
-            raise JointError(f"no hinge or slide joint moves site {site!r}", field="site")
+        chain = _arm_chain(model, self.site_id, site, joints)
 
         self.joint_ids: NDArray[np.int64] = np.asarray(chain, dtype=np.int64)
         self.joint_names: tuple[str, ...] = tuple(_joint_names(model, chain))
@@ -230,15 +165,7 @@ class ArmKinematics:
         )
         n = len(chain)
         self.n = n
-        # ancestor[k, c]: joint k is a strict ancestor of joint c (dof tree).
-        anc = np.zeros((n, n), dtype=bool)
-        pos = {int(d): i for i, d in enumerate(self.dof_ids)}
-        for c, dof in enumerate(self.dof_ids):
-            parent = int(model.dof_parentid[dof])
-            while parent >= 0:
-                if parent in pos:
-                    anc[pos[parent], c] = True
-                parent = int(model.dof_parentid[parent])
+        anc = _ancestors(model, self.dof_ids)  # anc[k, c]: joint k is a strict ancestor of joint c
         self._ancestor = anc
         self._anc_b = anc[:, None, :]
         self._anc_f = self._anc_b.astype(np.float64)
@@ -255,7 +182,15 @@ class ArmKinematics:
         if not (isinstance(scale, (int, float)) and math.isfinite(scale) and scale > 0):
             raise InputError(f"scale must be a positive length in metres, got {scale!r}", field="scale")
         self.scale = float(scale)
+        self._cache_row_selection()
+        # scratch buffers
+        self._jac = np.zeros((6, model.nv))
+        self._skew = np.zeros((2, n, 3, 3))
+        self._jvw = np.zeros((3, 2 * n))
+        self._H6 = np.zeros((n, 6, n))
 
+    def _cache_row_selection(self) -> None:
+        """Row selection and ``1/L`` scaling of the task rows (constant per arm)."""
         rows = np.asarray(self.task.rows)
         self._rows = rows
         self._row_scale: FloatArray = np.where(rows < 3, 1.0 / self.scale, 1.0)
@@ -264,11 +199,6 @@ class ArmKinematics:
         contiguous = bool(np.all(np.diff(rows) == 1))
         # a slice (a view, no copy) when the rows are contiguous (pose, position, planar-xy)
         self._row_sel: slice | NDArray[np.int64] = slice(int(rows[0]), int(rows[-1]) + 1) if contiguous else rows
-        # scratch buffers
-        self._jac = np.zeros((6, model.nv))
-        self._skew = np.zeros((2, n, 3, 3))
-        self._jvw = np.zeros((3, 2 * n))
-        self._H6 = np.zeros((n, 6, n))
 
     # ------------------------------------------------------------------ geometry
     @property

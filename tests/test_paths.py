@@ -12,13 +12,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from ftcontrol.errors import ScenarioError
+from ftcontrol.sim.path_specs import ALLOWED_KEYS, PATH_TYPES, make_path
 from ftcontrol.sim.trajectories import (
-    ALLOWED_KEYS,
-    PATH_TYPES,
     CirclePath,
     FigureEightPath,
     Path,
-    make_path,
     quat_exp,
     quat_log,
     rpy_to_quat,

@@ -14,7 +14,7 @@ A scenario says which arm, which task, which path, which controller and which fa
 
     [path]
     type = "circle"                    # hold | line | circle | figure-eight | waypoints
-    duration = 8.0                     # s; more keys per type (see ftcontrol.sim.trajectories)
+    duration = 8.0                     # s; more keys per type (see ftcontrol.sim.path_specs)
     radius = 0.12
     normal = [0, 0, 1]
     tolerance = 0.005                  # m, decides task_completed (default 5 mm)
@@ -53,7 +53,8 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from ftcontrol.control.config import ControllerConfig
-from ftcontrol.errors import ScenarioError
+from ftcontrol.errors import InputError, ScenarioError
+from ftcontrol.sim.path_specs import PathSpec
 from ftcontrol.validation import first_error
 
 __all__ = ["Scenario", "load_scenario", "default_scenario_path", "SCENARIO_DIR"]
@@ -133,28 +134,17 @@ class Scenario(_Strict):
     description: str = ""
     seed: int = 0
     model: ModelSection
-    path: dict[str, Any]
+    path: PathSpec
     controller: ControllerConfig = ControllerConfig()
     initial: InitialSection = InitialSection()
     failures: list[FailureSection] = []
     source: str = Field(default="<scenario>", exclude=True)
 
-    @field_validator("path")
-    @classmethod
-    def _path(cls, v: dict[str, Any]) -> dict[str, Any]:
-        if "type" not in v:
-            raise ValueError("missing key 'type'")
-        if "duration" not in v:
-            raise ValueError("missing key 'duration'")
-        d = v["duration"]
-        if not isinstance(d, (int, float)) or isinstance(d, bool) or not math.isfinite(d) or d <= 0:
-            raise ValueError(f"duration must be a finite number > 0, got {d!r}")
-        for k in ("tolerance", "orientation_tolerance", "settle"):
-            if k in v:
-                x = v[k]
-                if not isinstance(x, (int, float)) or isinstance(x, bool) or not math.isfinite(x) or x < 0:
-                    raise ValueError(f"{k} must be a finite number >= 0, got {x!r}")
-        return v
+    @model_validator(mode="after")
+    def _duration_given(self) -> Scenario:
+        if self.path.duration is None:  # only waypoints may omit it, and not in a scenario file
+            raise InputError("missing required key", field="path.duration")
+        return self
 
     @property
     def model_path(self) -> Path:
@@ -172,22 +162,22 @@ class Scenario(_Strict):
     @property
     def tolerance(self) -> float:
         """Position tolerance (m) deciding ``task_completed`` (default 5 mm)."""
-        return float(self.path.get("tolerance", 0.005))
+        return float(self.path.tolerance)
 
     @property
     def orientation_tolerance(self) -> float:
         """Orientation tolerance (rad) deciding ``task_completed`` (default 0.05 rad)."""
-        return float(self.path.get("orientation_tolerance", 0.05))
+        return float(self.path.orientation_tolerance)
 
     @property
     def settle(self) -> float:
         """Simulated time after the path ends (s, default 0.5)."""
-        return float(self.path.get("settle", 0.5))
+        return float(self.path.settle)
 
     @property
     def duration(self) -> float:
         """Path duration (s)."""
-        return float(self.path["duration"])
+        return self.path.resolved_duration
 
     @property
     def end_time(self) -> float:
@@ -195,8 +185,9 @@ class Scenario(_Strict):
         return self.duration + self.settle
 
     def path_spec(self) -> dict[str, Any]:
-        """The ``[path]`` table without the evaluation keys, for :func:`ftcontrol.sim.trajectories.make_path`."""
-        return {k: v for k, v in self.path.items() if k not in ("tolerance", "orientation_tolerance", "settle")}
+        """The ``[path]`` table without the evaluation keys (and without unset optional keys),
+        for :func:`ftcontrol.sim.path_specs.make_path`."""
+        return self.path.model_dump(exclude={"tolerance", "orientation_tolerance", "settle"}, exclude_none=True)
 
     def with_overrides(self, **changes: Any) -> Scenario:
         """A copy with top-level fields replaced (e.g. ``failures=[...]``, ``seed=3``)."""

@@ -42,7 +42,6 @@ from ftcontrol.errors import InputError, ModelError, ScenarioError
 from ftcontrol.core.kinematics import ArmKinematics, load_model
 from ftcontrol.core.measures import fault_tolerance
 from ftcontrol.sim.trajectories import Path as TargetPath
-from ftcontrol.sim.trajectories import make_path
 from ftcontrol.sim.trace import FailureEvent, RunTrace
 from ftcontrol.sim.scenario import Scenario
 
@@ -424,7 +423,7 @@ def build_simulation(sc: Scenario, *, strategy: str | None = None) -> Simulation
     pos0, R0 = kin.site_pose(d)
     quat0 = np.empty(4)
     mujoco.mju_mat2Quat(quat0, R0.reshape(-1))
-    path = make_path(sc.path_spec(), start_position=pos0, start_quat=quat0, source=src)
+    path = sc.path.build(pos0, quat0)
     _check_reachable(sc, kin, d, path)
 
     h = float(model.opt.timestep)

@@ -18,8 +18,8 @@ the target starts at rest and stops at rest. Velocities are exact analytic deriv
 to ``[0, T]``: before 0 the target is the start, after ``T`` it is the end pose with zero
 velocity.
 
-Path types (``[path]`` table of a scenario, see :func:`make_path`)
-------------------------------------------------------------------
+Path types (``[path]`` table of a scenario, see :mod:`ftcontrol.sim.path_specs`)
+-------------------------------------------------------------------------------
 * ``hold``: the start pose for ``duration`` seconds.
 * ``line``: ``p(t) = p0 + s(t) (p_end - p0)``.
 * ``circle``: ``p(theta) = c + r (cos(theta) u + sin(theta) v)``, ``theta = 2 pi turns s(t)``.
@@ -37,18 +37,16 @@ from __future__ import annotations
 import bisect
 import math
 from abc import ABC, abstractmethod
-from collections.abc import Mapping, Sequence
-from typing import Any, NamedTuple
+from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ftcontrol.errors import DimensionError, ScenarioError
+from ftcontrol.sim.rotations import quat_conj, quat_exp, quat_log, quat_mul, rpy_to_quat
 
 __all__ = [
-    "ALLOWED_KEYS",
     "BLEND_FRACTION",
-    "PATH_TYPES",
     "CirclePath",
     "FigureEightPath",
     "HoldPath",
@@ -57,7 +55,6 @@ __all__ = [
     "PathSample",
     "WaypointPath",
     "in_plane_basis",
-    "make_path",
     "quat_exp",
     "quat_log",
     "quat_mul",
@@ -66,21 +63,6 @@ __all__ = [
 ]
 
 FloatArray = NDArray[np.float64]
-
-PATH_TYPES: tuple[str, ...] = ("hold", "line", "circle", "figure-eight", "waypoints")
-"""The accepted values of ``[path].type``."""
-
-ALLOWED_KEYS: dict[str, set[str]] = {
-    "hold": {"type", "duration"},
-    "line": {"type", "duration", "end", "offset"},
-    "circle": {"type", "duration", "radius", "normal", "center", "turns"},
-    "figure-eight": {"type", "duration", "size", "normal", "center", "turns"},
-    "waypoints": {"type", "duration", "points"},
-}
-"""The keys allowed in ``[path]`` for each path type (``type`` included)."""
-
-WAYPOINT_KEYS: set[str] = {"time", "position", "quat", "rpy"}
-"""The keys allowed in each table of ``[path].points``."""
 
 BLEND_FRACTION: float = 0.2
 """Fraction of the duration over which a start off the curve is blended onto it."""
@@ -133,64 +115,8 @@ def quintic(tau: float) -> tuple[float, float]:
 
 
 # --------------------------------------------------------------------------------------
-# Quaternion helpers (MuJoCo order w, x, y, z)
+# Geometry
 # --------------------------------------------------------------------------------------
-
-
-def quat_mul(a: ArrayLike, b: ArrayLike) -> FloatArray:
-    """Hamilton product ``a * b`` of quaternions ``(w, x, y, z)`` (rotation ``b`` then ``a``)."""
-    aw, ax, ay, az = np.asarray(a, dtype=float)
-    bw, bx, by, bz = np.asarray(b, dtype=float)
-    return np.array(
-        [
-            aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-        ]
-    )
-
-
-def _quat_conj(q: FloatArray) -> FloatArray:
-    return np.array([q[0], -q[1], -q[2], -q[3]])
-
-
-def quat_exp(rotvec: ArrayLike) -> FloatArray:
-    """Unit quaternion of a rotation vector ``r = angle * axis``.
-
-    ``exp(r) = (cos(|r|/2), sin(|r|/2) r / |r|)``, evaluated without division by zero
-    (``sin(|r|/2)/|r| = sinc(|r| / 2 pi) / 2`` with numpy's normalised ``sinc``).
-    """
-    r = np.asarray(rotvec, dtype=float)
-    angle = float(np.linalg.norm(r))
-    return np.concatenate(([math.cos(0.5 * angle)], 0.5 * np.sinc(angle / (2.0 * math.pi)) * r))
-
-
-def quat_log(q: ArrayLike) -> FloatArray:
-    """Rotation vector ``angle * axis`` of a unit quaternion (inverse of :func:`quat_exp`).
-
-    ``angle = 2 atan2(|q_xyz|, q_w)``; the result is the shortest rotation only when
-    ``q_w >= 0`` (the caller chooses the sign).
-    """
-    qa = np.asarray(q, dtype=float)
-    xyz = qa[1:]
-    n = float(np.linalg.norm(xyz))
-    if n < 1e-12:
-        return 2.0 * xyz / qa[0] if qa[0] != 0.0 else np.zeros(3)
-    angle = 2.0 * math.atan2(n, float(qa[0]))
-    return angle * xyz / n
-
-
-def rpy_to_quat(rpy: ArrayLike) -> FloatArray:
-    """Quaternion of roll-pitch-yaw angles, extrinsic x-y-z (fixed axes).
-
-    ``R = Rz(yaw) Ry(pitch) Rx(roll)``, i.e. ``q = qz(yaw) * qy(pitch) * qx(roll)``.
-    """
-    roll, pitch, yaw = (float(a) for a in np.asarray(rpy, dtype=float))
-    qx = np.array([math.cos(roll / 2), math.sin(roll / 2), 0.0, 0.0])
-    qy = np.array([math.cos(pitch / 2), 0.0, math.sin(pitch / 2), 0.0])
-    qz = np.array([math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)])
-    return quat_mul(qz, quat_mul(qy, qx))
 
 
 def in_plane_basis(normal: ArrayLike, preferred: ArrayLike | None = None) -> tuple[FloatArray, FloatArray]:
@@ -360,7 +286,7 @@ class CirclePath(_PlanarCurvePath):
 
     ``dp/dtheta = r (-sin(theta) u + cos(theta) v)``. ``(u, v, n)`` is right-handed, so the
     motion is counter-clockwise about the normal ``n``. ``theta = 0`` is the point
-    ``c + r u``; see :func:`make_path` for how ``c`` and ``u`` follow from the spec, and
+    ``c + r u``; see :class:`~ftcontrol.sim.path_specs.CircleSpec` for how ``c`` and ``u`` follow from the spec, and
     :class:`_PlanarCurvePath` for the start blend.
     """
 
@@ -459,7 +385,7 @@ class WaypointPath(Path):
                 qa = -qa
             self.knot_quats.append(qa)
         self.rotvecs = [
-            quat_log(quat_mul(qb, _quat_conj(qa)))
+            quat_log(quat_mul(qb, quat_conj(qa)))
             for qa, qb in zip(self.knot_quats, self.knot_quats[1:], strict=False)
         ]
 
@@ -477,213 +403,3 @@ class WaypointPath(Path):
         q = quat_mul(quat_exp(s * r), self.knot_quats[k])
         q /= np.linalg.norm(q)
         return PathSample(pa + s * (pb - pa), q, sdot * (pb - pa), sdot * r)
-
-
-# --------------------------------------------------------------------------------------
-# Spec validation and construction
-# --------------------------------------------------------------------------------------
-
-
-class _Validator:
-    """Small helpers that raise :class:`ScenarioError` naming the offending field."""
-
-    def __init__(self, source: str | None) -> None:
-        self.source = source
-
-    def error(self, field: str, message: str) -> ScenarioError:
-        return ScenarioError(message, source=self.source, field=field)
-
-    def number(self, value: Any, field: str) -> float:
-        if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-            raise self.error(field, f"must be a number, got {value!r}")
-        x = float(value)
-        if not math.isfinite(x):
-            raise self.error(field, f"must be finite, got {value!r}")
-        return x
-
-    def positive(self, value: Any, field: str) -> float:
-        x = self.number(value, field)
-        if x <= 0.0:
-            raise self.error(field, f"must be > 0, got {value!r}")
-        return x
-
-    def vector(self, value: Any, field: str, n: int) -> FloatArray:
-        if isinstance(value, np.ndarray):
-            items: list[Any] = list(value.reshape(-1)) if value.ndim == 1 else [value]
-        elif isinstance(value, Sequence) and not isinstance(value, (str, bytes)):
-            items = list(value)
-        else:
-            raise self.error(field, f"must be a list of {n} numbers, got {value!r}")
-        if len(items) != n:
-            raise self.error(field, f"must be a list of {n} numbers, got {len(items)} items")
-        return np.array([self.number(x, f"{field}[{i}]") for i, x in enumerate(items)], dtype=float)
-
-    def unit(self, value: Any, field: str, n: int) -> FloatArray:
-        vec = self.vector(value, field, n)
-        norm = float(np.linalg.norm(vec))
-        if norm < 1e-9:
-            raise self.error(field, f"must be nonzero, got {value!r}")
-        return vec / norm
-
-    def check_keys(self, table: Mapping[str, Any], allowed: set[str], prefix: str, what: str) -> None:
-        for key in table:
-            if key not in allowed:
-                raise self.error(
-                    f"{prefix}.{key}", f"unknown key for {what}; allowed keys: {', '.join(sorted(allowed))}"
-                )
-
-
-def _start_pose(start_position: ArrayLike, start_quat: ArrayLike) -> tuple[FloatArray, FloatArray]:
-    p0 = np.asarray(start_position, dtype=float)
-    q0 = np.asarray(start_quat, dtype=float)
-    if p0.shape != (3,) or not np.all(np.isfinite(p0)):
-        raise DimensionError(f"start_position must be 3 finite numbers, got {start_position!r}")
-    if q0.shape != (4,) or not np.all(np.isfinite(q0)) or float(np.linalg.norm(q0)) < 1e-9:
-        raise DimensionError(f"start_quat must be 4 finite numbers, not all zero, got {start_quat!r}")
-    return p0.copy(), q0 / np.linalg.norm(q0)
-
-
-def make_path(
-    spec: Mapping[str, Any],
-    *,
-    start_position: ArrayLike,
-    start_quat: ArrayLike,
-    source: str | None = None,
-) -> Path:
-    """Build a path from a ``[path]`` table, validating it.
-
-    Spec keys (``type`` plus, per type; see :data:`ALLOWED_KEYS`):
-
-    * ``hold``: ``duration``.
-    * ``line``: ``duration``, exactly one of ``end`` (absolute 3-vector) or ``offset``
-      (3-vector relative to the start, ``p_end = p0 + offset``).
-    * ``circle``: ``duration``, ``radius > 0``, ``normal`` (nonzero 3-vector, normalised),
-      optional ``center`` (3-vector), optional ``turns > 0`` (default 1).
-      Without ``center``: ``(u, v) = in_plane_basis(n)`` (projection of world x, else y),
-      ``c = p0 - r u``, so the circle passes through the start (``theta = 0``). With
-      ``center``: ``u`` is the normalised in-plane projection of ``p0 - c`` (fixed
-      fallback if degenerate); a start off the circle is blended onto it over the first
-      20 % of the duration.
-    * ``figure-eight``: ``duration``, ``size > 0`` (half-width ``a``), ``normal``, optional
-      ``center``, optional ``turns > 0`` (default 1). ``(u, v) = in_plane_basis(n)``;
-      without ``center``, ``c = p0`` (the curve starts at its crossing point); with
-      ``center``, the start is blended onto the curve as for the circle.
-    * ``waypoints``: ``points`` (non-empty list of tables ``{time, position, quat?}`` or
-      ``{time, position, rpy?}``, times strictly increasing with the first > 0; ``quat`` is
-      ``(w, x, y, z)``, normalised; ``rpy`` is roll-pitch-yaw in radians, extrinsic x-y-z;
-      without either, the previous orientation is kept), optional ``duration`` (default:
-      last waypoint time; if given, must be >= it). The path starts at the start pose.
-
-    All numbers must be finite; ``duration`` must be > 0.
-
-    Args:
-        spec: the ``[path]`` table (e.g. parsed from TOML).
-        start_position: ``(3,)`` start position of the end effector (world frame).
-        start_quat: ``(4,)`` start orientation ``(w, x, y, z)`` (normalised here).
-        source: name of the file the spec came from, for error messages.
-
-    Returns:
-        The path.
-
-    Raises:
-        ScenarioError: invalid spec; the message names the field, e.g.
-            ``scenario.toml: [path].radius: must be > 0, got -1``.
-        DimensionError: ``start_position`` / ``start_quat`` of the wrong shape.
-    """
-    val = _Validator(source)
-    p0, q0 = _start_pose(start_position, start_quat)
-    if not isinstance(spec, Mapping):
-        raise val.error("[path]", f"must be a table, got {type(spec).__name__}")
-    if "type" not in spec:
-        raise val.error("[path].type", f"is required; one of {', '.join(PATH_TYPES)}")
-    kind = spec["type"]
-    if not isinstance(kind, str) or kind not in PATH_TYPES:
-        raise val.error("[path].type", f"must be one of {', '.join(PATH_TYPES)}, got {kind!r}")
-    val.check_keys(spec, ALLOWED_KEYS[kind], "[path]", f"type '{kind}'")
-
-    if kind == "waypoints":
-        return _make_waypoints(spec, p0, q0, val)
-
-    if "duration" not in spec:
-        raise val.error("[path].duration", "is required")
-    duration = val.positive(spec["duration"], "[path].duration")
-
-    if kind == "hold":
-        return HoldPath(duration, p0, q0)
-
-    if kind == "line":
-        has_end, has_offset = "end" in spec, "offset" in spec
-        if has_end and has_offset:
-            raise val.error("[path].offset", "give exactly one of [path].end (absolute) or [path].offset, not both")
-        if not (has_end or has_offset):
-            raise val.error("[path].end", "one of [path].end (absolute) or [path].offset (relative) is required")
-        if has_end:
-            end = val.vector(spec["end"], "[path].end", 3)
-        else:
-            end = p0 + val.vector(spec["offset"], "[path].offset", 3)
-        return LinePath(duration, p0, q0, end)
-
-    # circle / figure-eight
-    size_key = "radius" if kind == "circle" else "size"
-    if size_key not in spec:
-        raise val.error(f"[path].{size_key}", "is required")
-    size = val.positive(spec[size_key], f"[path].{size_key}")
-    if "normal" not in spec:
-        raise val.error("[path].normal", "is required")
-    normal = val.unit(spec["normal"], "[path].normal", 3)
-    turns = val.positive(spec["turns"], "[path].turns") if "turns" in spec else 1.0
-    center = val.vector(spec["center"], "[path].center", 3) if "center" in spec else None
-
-    if kind == "circle":
-        if center is None:
-            u, _ = in_plane_basis(normal)
-            center = p0 - size * u
-        else:
-            u, _ = in_plane_basis(normal, preferred=p0 - center)
-        return CirclePath(duration, p0, q0, center=center, u=u, normal=normal, radius=size, turns=turns)
-
-    u, _ = in_plane_basis(normal)
-    return FigureEightPath(
-        duration, p0, q0, center=p0 if center is None else center, u=u, normal=normal, size=size, turns=turns
-    )
-
-
-def _make_waypoints(spec: Mapping[str, Any], p0: FloatArray, q0: FloatArray, val: _Validator) -> WaypointPath:
-    if "points" not in spec:
-        raise val.error("[path].points", "is required (a list of {time, position, quat?/rpy?} tables)")
-    points = spec["points"]
-    if isinstance(points, (str, bytes, Mapping)) or not isinstance(points, Sequence) or len(points) == 0:
-        raise val.error("[path].points", "must be a non-empty list of {time, position, quat?/rpy?} tables")
-    times, positions, quats = [0.0], [p0], [q0]
-    for i, point in enumerate(points):
-        prefix = f"[path].points[{i}]"
-        if not isinstance(point, Mapping):
-            raise val.error(prefix, f"must be a table {{time, position, quat?/rpy?}}, got {point!r}")
-        val.check_keys(point, WAYPOINT_KEYS, prefix, "a waypoint")
-        for key in ("time", "position"):
-            if key not in point:
-                raise val.error(f"{prefix}.{key}", "is required")
-        t = val.number(point["time"], f"{prefix}.time")
-        if t <= times[-1]:
-            what = "> 0" if i == 0 else f"> the previous waypoint time {times[-1]:g}"
-            raise val.error(f"{prefix}.time", f"must be {what} (strictly increasing), got {point['time']!r}")
-        if "quat" in point and "rpy" in point:
-            raise val.error(f"{prefix}.rpy", "give at most one of quat or rpy, not both")
-        if "quat" in point:
-            q = val.unit(point["quat"], f"{prefix}.quat", 4)
-        elif "rpy" in point:
-            q = rpy_to_quat(val.vector(point["rpy"], f"{prefix}.rpy", 3))
-        else:
-            q = quats[-1]
-        times.append(t)
-        positions.append(val.vector(point["position"], f"{prefix}.position", 3))
-        quats.append(q)
-    if "duration" in spec:
-        duration = val.positive(spec["duration"], "[path].duration")
-        if duration < times[-1]:
-            raise val.error(
-                "[path].duration", f"must be >= the last waypoint time {times[-1]:g}, got {spec['duration']!r}"
-            )
-    else:
-        duration = times[-1]
-    return WaypointPath(duration, times, positions, quats)

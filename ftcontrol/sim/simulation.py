@@ -27,120 +27,51 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from ftcontrol.control.config import ControllerConfig
 from ftcontrol.control import FaultTolerantController
-from ftcontrol.control.strategies import check_strategy, make_strategy
-from ftcontrol.errors import InputError, ModelError, ScenarioError
+from ftcontrol.control.config import ControllerConfig
+from ftcontrol.control.controller import ControlOutput
+from ftcontrol.control.strategies import check_strategy
 from ftcontrol.core.kinematics import ArmKinematics, load_model
-from ftcontrol.core.measures import fault_tolerance
-from ftcontrol.sim.trajectories import Path as TargetPath
-from ftcontrol.sim.trace import FailureEvent, RunTrace
+from ftcontrol.errors import InputError, ScenarioError
+from ftcontrol.sim.physics import (
+    LOCK_SOLREF_FACTOR,
+    MAX_REFERENCE_LEAD,
+    FailureSpec,
+    _Actuation,
+    _actuators_for,
+    _compile_with_brakes,
+    _velocity_limits,
+)
 from ftcontrol.sim.scenario import Scenario
+from ftcontrol.sim.start import optimize_start, resolve_initial_q
+from ftcontrol.sim.trace import FailureEvent, RunTrace
+from ftcontrol.sim.trajectories import Path as TargetPath
+from ftcontrol.sim.trajectories import PathSample
 
 __all__ = ["FailureSpec", "Simulation", "build_simulation", "LOCK_SOLREF_FACTOR"]
 
 FloatArray = NDArray[np.float64]
 
-LOCK_SOLREF_FACTOR = 2.0
-"""The brake's constraint time constant is this many physics timesteps (MuJoCo's minimum)."""
-
-DEFAULT_VELOCITY_LIMIT = 1.5
-"""rad/s, for models without a ``velocity_limits`` custom numeric and no scenario value."""
-
-
-@dataclass(frozen=True)
-class FailureSpec:
-    """A scheduled failure: joint ``index`` locks at ``time``; detected after ``detection_delay``."""
-
-    joint: str
-    index: int
-    time: float
-    detection_delay: float = 0.0
-    mode: str = "locked"
-
-    @property
-    def detected_time(self) -> float:
-        """Time at which the controller learns of the failure."""
-        return self.time + self.detection_delay
-
-
-def _compile_with_brakes(model_path: Path, joint_names: Sequence[str], timestep: float) -> mujoco.MjModel:
-    try:
-        spec = mujoco.MjSpec.from_file(str(model_path))
-    except Exception as exc:
-        raise ModelError(f"does not compile: {' '.join(str(exc).split())}", source=str(model_path)) from None
-    tc = LOCK_SOLREF_FACTOR * timestep
-    for name in joint_names:
-        spec.add_equality(
-            name=f"ftcontrol_brake_{name}",
-            type=mujoco.mjtEq.mjEQ_JOINT,
-            name1=name,
-            objtype=mujoco.mjtObj.mjOBJ_JOINT,
-            active=False,
-            solref=[tc, 1.0],
-            solimp=[0.999, 0.9999, 0.001, 0.5, 2.0],
-        )
-    try:
-        return spec.compile()
-    except Exception as exc:
-        raise ModelError(f"does not compile with brakes: {' '.join(str(exc).split())}", source=str(model_path)) from None
-
-
-MAX_REFERENCE_LEAD = 0.1
-"""rad: anti-windup, the position reference never runs further than this ahead of the joint."""
-
 
 @dataclass
-class _Actuation:
-    kind: NDArray[np.int64]  # 0 position, 1 velocity, 2 motor
-    act_ids: NDArray[np.int64]
-    ff: NDArray[np.float64]  # kv / kp of position servos (velocity feed-forward, s)
-    kp: float = 1000.0
-    kd: float = 50.0
+class _RunState:
+    """What changes during a run besides MuJoCo's data: the position reference, the
+    failures still to engage or to detect, the locked joints and the failure events."""
 
-
-def _actuators_for(model: mujoco.MjModel, kin: ArmKinematics, source: str) -> _Actuation:
-    act_ids, kinds, ff = [], [], []
-    for name, j in zip(kin.joint_names, kin.joint_ids):
-        found = -1
-        for a in range(model.nu):
-            if int(model.actuator_trntype[a]) == int(mujoco.mjtTrn.mjTRN_JOINT) and int(model.actuator_trnid[a, 0]) == int(j):
-                found = a
-                break
-        if found < 0:
-            raise ModelError(f"joint {name!r} has no actuator (each arm joint needs one)", source=source)
-        b = model.actuator_biasprm[found]
-        kinds.append(0 if b[1] < 0 else (1 if b[2] < 0 else 2))
-        act_ids.append(found)
-        ff.append(float(-b[2] / -b[1]) if b[1] < 0 else 0.0)
-    return _Actuation(np.asarray(kinds), np.asarray(act_ids), np.asarray(ff))
-
-
-def _velocity_limits(model: mujoco.MjModel, kin: ArmKinematics, override: tuple[float, ...] | float | None, source: str) -> FloatArray:
-    if override is not None:
-        v = np.asarray(override, dtype=float)
-        if v.ndim == 0:  # one value for every joint
-            return np.full(kin.n, float(v))
-        if v.shape != (kin.n,):
-            raise ScenarioError(
-                f"needs {kin.n} values (one per joint), got {v.size}", source=source, field="[controller].velocity_limits"
-            )
-        return v.copy()
-    nid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_NUMERIC, "velocity_limits")
-    if nid >= 0:
-        adr, size = int(model.numeric_adr[nid]), int(model.numeric_size[nid])
-        data = model.numeric_data[adr : adr + size]
-        if size == kin.n:
-            return np.asarray(data, dtype=float).copy()
-    return np.full(kin.n, DEFAULT_VELOCITY_LIMIT)
+    q_ref: FloatArray
+    pending_lock: list[FailureSpec]
+    pending_detect: list[FailureSpec]
+    locked: NDArray[np.bool_]
+    events: dict[str, FailureEvent] = field(default_factory=dict)
+    last_r: FloatArray = field(default_factory=lambda: np.full(0, np.nan))
+    last_w: float = float("nan")
 
 
 @dataclass
@@ -185,210 +116,162 @@ class Simulation:
         Args:
             progress: called with the simulated time after each control step.
         """
-        m, d, kin, ctrl = self.model, self.data, self.kinematics, self.controller
-        sc = self.scenario
-        n = kin.n
-        h = float(m.opt.timestep)
-        n_ctrl = int(math.ceil(sc.end_time / self.control_dt - 1e-9))
-        rec = RunTrace.allocate(kin.joint_names, n_ctrl)
+        n = self.kinematics.n
+        n_ctrl = int(math.ceil(self.scenario.end_time / self.control_dt - 1e-9))
+        rec = RunTrace.allocate(self.kinematics.joint_names, n_ctrl)
         self.record = rec
-        q_ref = self.q0.copy()
-        act = self.actuation
-        pos_act = act.act_ids[act.kind == 0]
-        pos_j = np.flatnonzero(act.kind == 0)
-        vel_act = act.act_ids[act.kind == 1]
-        vel_j = np.flatnonzero(act.kind == 1)
-        mot_act = act.act_ids[act.kind == 2]
-        mot_j = np.flatnonzero(act.kind == 2)
-        dofs, qpos_ids = kin.dof_ids, kin.qpos_ids
-        lo, hi = kin.range[:, 0], kin.range[:, 1]
-        pending_lock = list(self.failures)
-        pending_detect = sorted(self.failures, key=lambda f: f.detected_time)
-        locked = np.zeros(n, dtype=bool)
-        events: dict[str, FailureEvent] = {}
-        last_r = np.full(n, np.nan)
-        last_w = float("nan")
-        quat = np.empty(4)
+        st = _RunState(
+            self.q0.copy(),
+            list(self.failures),
+            sorted(self.failures, key=lambda f: f.detected_time),
+            np.zeros(n, dtype=bool),
+            last_r=np.full(n, np.nan),
+        )
         t0 = time.perf_counter()
-        k = 0
         try:
             for k in range(n_ctrl):
-                t = float(d.time)
-                while pending_detect and pending_detect[0].detected_time <= t + 1e-9 and pending_detect[0].joint in events:
-                    f = pending_detect.pop(0)
-                    ctrl.mark_locked(f.index)
-                    q_ref[f.index] = events[f.joint].locked_angle
-                mujoco.mj_kinematics(m, d)
-                mujoco.mj_comPos(m, d)
-                tgt = self.path.sample(t)
-                out = ctrl.step(d, tgt.position, tgt.quat, tgt.velocity, tgt.angular_velocity)
-                q = d.qpos[qpos_ids]
-                rec.t[k] = t
-                rec.q[k] = q
-                rec.qdot_cmd[k] = out.qdot
-                rec.ee_pos[k] = d.site_xpos[kin.site_id]
-                mujoco.mju_mat2Quat(quat, d.site_xmat[kin.site_id])
-                rec.ee_quat[k] = quat
-                rec.target_pos[k] = tgt.position
-                rec.target_quat[k] = tgt.quat
-                rec.pos_err[k] = out.pos_err
-                rec.ori_err[k] = out.ori_err
-                rec.r[k] = out.r
-                rec.w[k] = out.measures.w
-                rec.w_reduced[k] = out.r * out.measures.w
-                rec.min_r[k] = out.min_r
-                rec.working[k] = ctrl.working
-                rec.locked[k] = locked
-                rec.slack[k] = out.slack
-                rec.at_limit[k] = bool(np.any((q - lo < 1e-3) | (hi - q < 1e-3)))
-                rec.size = k + 1
-                last_r, last_w = out.r, out.measures.w
-                qdot = out.qdot
-                ff = act.ff[pos_j] * qdot[pos_j]
-                for _ in range(self.substeps):
-                    q_ref += qdot * h
-                    qm = d.qpos[qpos_ids]
-                    np.clip(q_ref, qm - MAX_REFERENCE_LEAD, qm + MAX_REFERENCE_LEAD, out=q_ref)
-                    np.clip(q_ref, lo, hi, out=q_ref)
-                    if pos_act.size:
-                        d.ctrl[pos_act] = q_ref[pos_j] + ff
-                    if vel_act.size:
-                        d.ctrl[vel_act] = qdot[vel_j]
-                    if mot_act.size:
-                        d.ctrl[mot_act] = act.kp * (q_ref[mot_j] - d.qpos[qpos_ids[mot_j]]) + act.kd * (
-                            qdot[mot_j] - d.qvel[dofs[mot_j]]
-                        )
-                    d.qfrc_applied[dofs] = d.qfrc_bias[dofs]
-                    while pending_lock and pending_lock[0].time <= float(d.time) + 1e-9:
-                        f = pending_lock.pop(0)
-                        angle = float(d.qpos[qpos_ids[f.index]])
-                        eq = int(self.brake_ids[f.index])
-                        m.eq_data[eq, :] = 0.0
-                        m.eq_data[eq, 0] = angle
-                        d.eq_active[eq] = 1
-                        d.qvel[dofs[f.index]] = 0.0
-                        locked[f.index] = True
-                        events[f.joint] = FailureEvent(
-                            f.joint, f.index, f.time, f.detected_time, angle, f.mode,
-                            float(last_r[f.index]), float(last_r[f.index] * last_w),
-                        )
-                    mujoco.mj_step(m, d)
+                t = float(self.data.time)
+                self._detect_failures(st, t)
+                qdot = self._control_step(st, rec, k, t)
+                self._physics_steps(st, qdot)
                 if progress is not None:
-                    progress(float(d.time))
+                    progress(float(self.data.time))
             self.complete = True
         except KeyboardInterrupt:
             self.complete = False
         finally:
             self.wall_time = time.perf_counter() - t0
-            rec.failures = sorted(events.values(), key=lambda e: e.time)
+            rec.failures = sorted(st.events.values(), key=lambda e: e.time)
         return rec
 
+    def _detect_failures(self, st: _RunState, t: float) -> None:
+        """Tell the controller of the failures whose detection time has come."""
+        pending = st.pending_detect
+        while pending and pending[0].detected_time <= t + 1e-9 and pending[0].joint in st.events:
+            f = pending.pop(0)
+            self.controller.mark_locked(f.index)
+            st.q_ref[f.index] = st.events[f.joint].locked_angle
 
-def _resolve_initial_q(sc: Scenario, model: mujoco.MjModel, kin: ArmKinematics) -> FloatArray:
-    init = sc.initial
-    src = sc.source
-    mode = init.resolved_mode
-    base = mode if mode != "optimize" else (init.optimize_from or ("q" if init.q is not None else "keyframe"))
-    if base == "q":
-        assert init.q is not None
-        if len(init.q) != kin.n:
-            raise ScenarioError(
-                f"needs {kin.n} joint values ({', '.join(kin.joint_names)}), got {len(init.q)}", source=src, field="[initial].q"
+    def _control_step(self, st: _RunState, rec: RunTrace, k: int, t: float) -> FloatArray:
+        """One controller step at time ``t``, recorded in row ``k``; returns the commanded qdot."""
+        m, d = self.model, self.data
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        tgt = self.path.sample(t)
+        out = self.controller.step(d, tgt.position, tgt.quat, tgt.velocity, tgt.angular_velocity)
+        self._record(rec, k, t, tgt, out, st.locked)
+        st.last_r, st.last_w = out.r, out.measures.w
+        return out.qdot
+
+    def _record(
+        self, rec: RunTrace, k: int, t: float, tgt: PathSample, out: ControlOutput, locked: NDArray[np.bool_]
+    ) -> None:
+        kin, d = self.kinematics, self.data
+        lo, hi = kin.range[:, 0], kin.range[:, 1]
+        q = d.qpos[kin.qpos_ids]
+        quat = np.empty(4)
+        rec.t[k] = t
+        rec.q[k] = q
+        rec.qdot_cmd[k] = out.qdot
+        rec.ee_pos[k] = d.site_xpos[kin.site_id]
+        mujoco.mju_mat2Quat(quat, d.site_xmat[kin.site_id])
+        rec.ee_quat[k] = quat
+        rec.target_pos[k] = tgt.position
+        rec.target_quat[k] = tgt.quat
+        rec.pos_err[k] = out.pos_err
+        rec.ori_err[k] = out.ori_err
+        rec.r[k] = out.r
+        rec.w[k] = out.measures.w
+        rec.w_reduced[k] = out.r * out.measures.w
+        rec.min_r[k] = out.min_r
+        rec.working[k] = self.controller.working
+        rec.locked[k] = locked
+        rec.slack[k] = out.slack
+        rec.at_limit[k] = bool(np.any((q - lo < 1e-3) | (hi - q < 1e-3)))
+        rec.size = k + 1
+
+    def _physics_steps(self, st: _RunState, qdot: FloatArray) -> None:
+        """The physics steps of one control period: integrate ``qdot`` into the reference,
+        drive the actuators, compensate gravity, engage due brakes, step."""
+        m, d, kin, act = self.model, self.data, self.kinematics, self.actuation
+        h = float(m.opt.timestep)
+        dofs, qpos_ids = kin.dof_ids, kin.qpos_ids
+        lo, hi = kin.range[:, 0], kin.range[:, 1]
+        pos_act, pos_j = act.split(0)
+        vel_act, vel_j = act.split(1)
+        mot_act, mot_j = act.split(2)
+        q_ref = st.q_ref
+        ff = act.ff[pos_j] * qdot[pos_j]
+        for _ in range(self.substeps):
+            q_ref += qdot * h
+            qm = d.qpos[qpos_ids]
+            np.clip(q_ref, qm - MAX_REFERENCE_LEAD, qm + MAX_REFERENCE_LEAD, out=q_ref)
+            np.clip(q_ref, lo, hi, out=q_ref)
+            if pos_act.size:
+                d.ctrl[pos_act] = q_ref[pos_j] + ff
+            if vel_act.size:
+                d.ctrl[vel_act] = qdot[vel_j]
+            if mot_act.size:
+                d.ctrl[mot_act] = act.kp * (q_ref[mot_j] - d.qpos[qpos_ids[mot_j]]) + act.kd * (
+                    qdot[mot_j] - d.qvel[dofs[mot_j]]
+                )
+            d.qfrc_applied[dofs] = d.qfrc_bias[dofs]
+            self._engage_brakes(st)
+            mujoco.mj_step(m, d)
+
+    def _engage_brakes(self, st: _RunState) -> None:
+        """Lock the joints whose failure time has come (brake equality on, velocity zeroed)."""
+        m, d, kin = self.model, self.data, self.kinematics
+        while st.pending_lock and st.pending_lock[0].time <= float(d.time) + 1e-9:
+            f = st.pending_lock.pop(0)
+            angle = float(d.qpos[kin.qpos_ids[f.index]])
+            eq = int(self.brake_ids[f.index])
+            m.eq_data[eq, :] = 0.0
+            m.eq_data[eq, 0] = angle
+            d.eq_active[eq] = 1
+            d.qvel[kin.dof_ids[f.index]] = 0.0
+            st.locked[f.index] = True
+            r_i = float(st.last_r[f.index])
+            st.events[f.joint] = FailureEvent(
+                f.joint, f.index, f.time, f.detected_time, angle, f.mode, r_i, float(st.last_r[f.index] * st.last_w)
             )
-        q = np.asarray(init.q, dtype=float)
-    else:
-        if model.nkey == 0:
-            raise ScenarioError("the model has no keyframe; give q = [...]", source=src, field="[initial].mode")
-        key = 0
-        if init.key is not None:
-            key = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, init.key)
-            if key < 0:
-                names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_KEY, i) for i in range(model.nkey)]
-                raise ScenarioError(f"unknown keyframe {init.key!r}; valid: {', '.join(n or '?' for n in names)}", source=src, field="[initial].key")
-        q = model.key_qpos[key][kin.qpos_ids].copy()
-    if init.noise > 0:
-        rng = np.random.default_rng(sc.seed)
-        q = q + rng.normal(0.0, init.noise, size=q.shape)
-        q = np.clip(q, kin.range[:, 0] + 1e-3, kin.range[:, 1] - 1e-3)
-    lo, hi = kin.range[:, 0], kin.range[:, 1]
-    bad = np.flatnonzero((q < lo - 1e-9) | (q > hi + 1e-9))
-    if bad.size:
-        i = int(bad[0])
-        raise ScenarioError(
-            f"unreachable start pose: joint {kin.joint_names[i]} = {q[i]:.4g} rad is outside its range "
-            f"[{lo[i]:.4g}, {hi[i]:.4g}]",
-            source=src,
-            field="[initial]",
-        )
-    return q
 
 
-def optimize_start(
-    kin: ArmKinematics, config: ControllerConfig, velocity_limits: FloatArray, q: FloatArray, seconds: float
-) -> FloatArray:
-    """Self-motion before the path starts: integrate the controller kinematically
-    (``q += qdot dt``) holding the start end-effector pose, for ``seconds`` or until the
-    strategy's measure stops improving; returns the configuration reached."""
-    strat = make_strategy(config.strategy)
-    if not strat.uses_gradient:
-        return q.copy()
-    model = kin.model
-    d = mujoco.MjData(model)
-    d.qpos[:] = model.qpos0
-    kin.set_q(d, q)
-    pos0, R0 = kin.site_pose(d)
-    quat0 = np.empty(4)
-    mujoco.mju_mat2Quat(quat0, R0.reshape(-1))
-    # kinematic pre-phase: no contact geometry needed
-    ctrl = FaultTolerantController(kin, config.with_changes(floor_avoidance=False), velocity_limits)
-    zero = np.zeros(3)
-    qq = q.copy()
-    weights = ctrl.weights
-    best = strat.measure(fault_tolerance(kin.jacobian(d)), weights)
-    stall = 0
-    for _ in range(int(seconds / config.dt)):
-        out = ctrl.step(d, pos0, quat0, zero, zero)
-        qq = qq + out.qdot * config.dt
-        kin.set_q(d, qq)
-        val = strat.measure(out.measures, weights)
-        stall = stall + 1 if val <= best + 1e-7 else 0
-        best = max(best, val)
-        if stall > 50:
-            break
-    return qq
+# --------------------------------------------------------------------------------------
+# Building a simulation
+# --------------------------------------------------------------------------------------
 
 
-def build_simulation(sc: Scenario, *, strategy: str | None = None) -> Simulation:
-    """Validate everything that depends on the model and build the simulation.
-
-    Raises:
-        ModelError, JointError, ScenarioError: one-line errors naming file and field;
-        nothing is written before this returns.
-    """
-    src = sc.source
+def _load_arm(sc: Scenario) -> tuple[mujoco.MjModel, ArmKinematics, NDArray[np.int64]]:
+    """The model compiled with one brake per arm joint, the arm's kinematics and the brake ids."""
     mpath = sc.model_path
     if not mpath.is_file():
-        raise ScenarioError(f"model file {mpath} does not exist", source=src, field="[model].path")
+        raise ScenarioError(f"model file {mpath} does not exist", source=sc.source, field="[model].path")
     base_model = load_model(mpath)
     try:
         kin0 = ArmKinematics(base_model, sc.model.site, sc.model.task, sc.model.scale, sc.model.joints)
     except InputError as exc:
-        raise type(exc)(exc.detail, source=src, field=f"[model].{exc.field or 'path'}") from None
+        raise type(exc)(exc.detail, source=sc.source, field=f"[model].{exc.field or 'path'}") from None
     model = _compile_with_brakes(mpath, kin0.joint_names, float(base_model.opt.timestep))
     kin = ArmKinematics(model, sc.model.site, sc.model.task, sc.model.scale, list(kin0.joint_names))
     brake_ids = np.asarray(
         [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_EQUALITY, f"ftcontrol_brake_{nm}") for nm in kin.joint_names]
     )
-    config = sc.controller if strategy is None else sc.controller.with_changes(strategy=strategy)
+    return model, kin, brake_ids
+
+
+def _check_config(sc: Scenario, config: ControllerConfig, kin: ArmKinematics) -> None:
     if config.weights is not None and len(config.weights) != kin.n:
         raise ScenarioError(
             f"needs {kin.n} weights (one per joint: {', '.join(kin.joint_names)}), got {len(config.weights)}",
-            source=src,
+            source=sc.source,
             field="[controller].weights",
         )
-    vlim = _velocity_limits(model, kin, sc.controller.velocity_limits, src)
-    actuation = _actuators_for(model, kin, str(mpath))
 
+
+def _failures(sc: Scenario, kin: ArmKinematics) -> list[FailureSpec]:
+    """The scenario's failures resolved against the arm, in time order."""
+    src = sc.source
     failures: list[FailureSpec] = []
     for i, f in enumerate(sc.failures):
         fld = f"[[failures]] #{i + 1}"
@@ -405,14 +288,11 @@ def build_simulation(sc: Scenario, *, strategy: str | None = None) -> Simulation
     if len(set(names)) != len(names):
         raise ScenarioError(f"a joint fails twice: {names}", source=src, field="[[failures]]")
     failures.sort(key=lambda f: f.time)
-    why = check_strategy(config.strategy, kin.n - kin.m)
-    if why is not None:
-        raise ScenarioError(why, source=src, field="[controller].strategy")
+    return failures
 
-    q0 = _resolve_initial_q(sc, model, kin)
-    if sc.initial.resolved_mode == "optimize":
-        q0 = optimize_start(kin, config, vlim, q0, sc.initial.optimize_time)
 
+def _start_data(model: mujoco.MjModel, kin: ArmKinematics, q0: FloatArray) -> mujoco.MjData:
+    """MuJoCo data at rest in ``q0`` (the other joints at the first keyframe), forward-computed."""
     d = mujoco.MjData(model)
     d.qpos[:] = model.qpos0
     if model.nkey:
@@ -420,14 +300,43 @@ def build_simulation(sc: Scenario, *, strategy: str | None = None) -> Simulation
     d.qpos[kin.qpos_ids] = q0
     d.qvel[:] = 0.0
     mujoco.mj_forward(model, d)
+    return d
+
+
+def _start_path(sc: Scenario, kin: ArmKinematics, d: mujoco.MjData) -> TargetPath:
+    """The target path from the end effector's start pose, checked to be within reach."""
     pos0, R0 = kin.site_pose(d)
     quat0 = np.empty(4)
     mujoco.mju_mat2Quat(quat0, R0.reshape(-1))
     path = sc.path.build(pos0, quat0)
     _check_reachable(sc, kin, d, path)
+    return path
 
-    h = float(model.opt.timestep)
-    substeps = max(1, int(round(1.0 / (config.rate * h))))
+
+def build_simulation(sc: Scenario, *, strategy: str | None = None) -> Simulation:
+    """Validate everything that depends on the model and build the simulation.
+
+    Raises:
+        ModelError, JointError, ScenarioError: one-line errors naming file and field;
+        nothing is written before this returns.
+    """
+    model, kin, brake_ids = _load_arm(sc)
+    config = sc.controller if strategy is None else sc.controller.with_changes(strategy=strategy)
+    _check_config(sc, config, kin)
+    vlim = _velocity_limits(model, kin, sc.controller.velocity_limits, sc.source)
+    actuation = _actuators_for(model, kin, str(sc.model_path))
+    failures = _failures(sc, kin)
+    why = check_strategy(config.strategy, kin.n - kin.m)
+    if why is not None:
+        raise ScenarioError(why, source=sc.source, field="[controller].strategy")
+
+    q0 = resolve_initial_q(sc, model, kin)
+    if sc.initial.resolved_mode == "optimize":
+        q0 = optimize_start(kin, config, vlim, q0, sc.initial.optimize_time)
+    d = _start_data(model, kin, q0)
+    path = _start_path(sc, kin, d)
+
+    substeps = max(1, int(round(1.0 / (config.rate * float(model.opt.timestep)))))
     ctrl = FaultTolerantController(kin, config, vlim)
     return Simulation(sc, model, d, kin, ctrl, path, failures, q0, substeps, actuation, brake_ids)
 

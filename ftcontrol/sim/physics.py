@@ -1,0 +1,124 @@
+"""The physics side of a simulation: the model compiled with one brake (a joint equality
+constraint, off until a failure) per arm joint, the scheduled failures, the arm's
+actuators and its joint speed limits (see :mod:`ftcontrol.sim.simulation`)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from ftcontrol.core.kinematics import ArmKinematics
+from ftcontrol.errors import ModelError, ScenarioError
+
+__all__ = [
+    "DEFAULT_VELOCITY_LIMIT",
+    "LOCK_SOLREF_FACTOR",
+    "MAX_REFERENCE_LEAD",
+    "FailureSpec",
+]
+
+FloatArray = NDArray[np.float64]
+
+LOCK_SOLREF_FACTOR = 2.0
+"""The brake's constraint time constant is this many physics timesteps (MuJoCo's minimum)."""
+
+DEFAULT_VELOCITY_LIMIT = 1.5
+"""rad/s, for models without a ``velocity_limits`` custom numeric and no scenario value."""
+
+
+MAX_REFERENCE_LEAD = 0.1
+"""rad: anti-windup, the position reference never runs further than this ahead of the joint."""
+
+
+@dataclass(frozen=True)
+class FailureSpec:
+    """A scheduled failure: joint ``index`` locks at ``time``; detected after ``detection_delay``."""
+
+    joint: str
+    index: int
+    time: float
+    detection_delay: float = 0.0
+    mode: str = "locked"
+
+    @property
+    def detected_time(self) -> float:
+        """Time at which the controller learns of the failure."""
+        return self.time + self.detection_delay
+
+
+def _compile_with_brakes(model_path: Path, joint_names: Sequence[str], timestep: float) -> mujoco.MjModel:
+    try:
+        spec = mujoco.MjSpec.from_file(str(model_path))
+    except Exception as exc:
+        raise ModelError(f"does not compile: {' '.join(str(exc).split())}", source=str(model_path)) from None
+    tc = LOCK_SOLREF_FACTOR * timestep
+    for name in joint_names:
+        spec.add_equality(
+            name=f"ftcontrol_brake_{name}",
+            type=mujoco.mjtEq.mjEQ_JOINT,
+            name1=name,
+            objtype=mujoco.mjtObj.mjOBJ_JOINT,
+            active=False,
+            solref=[tc, 1.0],
+            solimp=[0.999, 0.9999, 0.001, 0.5, 2.0],
+        )
+    try:
+        return spec.compile()
+    except Exception as exc:
+        raise ModelError(f"does not compile with brakes: {' '.join(str(exc).split())}", source=str(model_path)) from None
+
+
+@dataclass
+class _Actuation:
+    """How each arm joint is driven: actuator ids and kinds, servo feed-forward, motor gains."""
+
+    kind: NDArray[np.int64]  # 0 position, 1 velocity, 2 motor
+    act_ids: NDArray[np.int64]
+    ff: NDArray[np.float64]  # kv / kp of position servos (velocity feed-forward, s)
+    kp: float = 1000.0
+    kd: float = 50.0
+
+    def split(self, kind: int) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+        """Actuator ids and joint indices of the actuators of one kind."""
+        return self.act_ids[self.kind == kind], np.flatnonzero(self.kind == kind)
+
+
+def _actuators_for(model: mujoco.MjModel, kin: ArmKinematics, source: str) -> _Actuation:
+    act_ids, kinds, ff = [], [], []
+    for name, j in zip(kin.joint_names, kin.joint_ids):
+        found = -1
+        for a in range(model.nu):
+            if int(model.actuator_trntype[a]) == int(mujoco.mjtTrn.mjTRN_JOINT) and int(model.actuator_trnid[a, 0]) == int(j):
+                found = a
+                break
+        if found < 0:
+            raise ModelError(f"joint {name!r} has no actuator (each arm joint needs one)", source=source)
+        b = model.actuator_biasprm[found]
+        kinds.append(0 if b[1] < 0 else (1 if b[2] < 0 else 2))
+        act_ids.append(found)
+        ff.append(float(-b[2] / -b[1]) if b[1] < 0 else 0.0)
+    return _Actuation(np.asarray(kinds), np.asarray(act_ids), np.asarray(ff))
+
+
+def _velocity_limits(model: mujoco.MjModel, kin: ArmKinematics, override: tuple[float, ...] | float | None, source: str) -> FloatArray:
+    if override is not None:
+        v = np.asarray(override, dtype=float)
+        if v.ndim == 0:  # one value for every joint
+            return np.full(kin.n, float(v))
+        if v.shape != (kin.n,):
+            raise ScenarioError(
+                f"needs {kin.n} values (one per joint), got {v.size}", source=source, field="[controller].velocity_limits"
+            )
+        return v.copy()
+    nid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_NUMERIC, "velocity_limits")
+    if nid >= 0:
+        adr, size = int(model.numeric_adr[nid]), int(model.numeric_size[nid])
+        data = model.numeric_data[adr : adr + size]
+        if size == kin.n:
+            return np.asarray(data, dtype=float).copy()
+    return np.full(kin.n, DEFAULT_VELOCITY_LIMIT)

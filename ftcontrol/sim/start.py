@@ -1,0 +1,116 @@
+"""The start configuration of a simulation: from ``[initial]`` (given ``q``, a keyframe,
+seeded noise) and optionally improved by self-motion (:func:`optimize_start`)."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from ftcontrol.control import FaultTolerantController
+from ftcontrol.control.config import ControllerConfig
+from ftcontrol.control.strategies import make_strategy
+from ftcontrol.core.kinematics import ArmKinematics
+from ftcontrol.core.measures import fault_tolerance
+from ftcontrol.errors import ScenarioError
+from ftcontrol.sim.scenario import Scenario
+
+__all__ = ["optimize_start", "resolve_initial_q"]
+
+FloatArray = NDArray[np.float64]
+
+
+def _keyframe_q(sc: Scenario, model: mujoco.MjModel, kin: ArmKinematics) -> FloatArray:
+    init, src = sc.initial, sc.source
+    if model.nkey == 0:
+        raise ScenarioError("the model has no keyframe; give q = [...]", source=src, field="[initial].mode")
+    key = 0
+    if init.key is not None:
+        key = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, init.key)
+        if key < 0:
+            names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_KEY, i) for i in range(model.nkey)]
+            raise ScenarioError(
+                f"unknown keyframe {init.key!r}; valid: {', '.join(n or '?' for n in names)}",
+                source=src,
+                field="[initial].key",
+            )
+    return model.key_qpos[key][kin.qpos_ids].copy()
+
+
+def _given_q(sc: Scenario, kin: ArmKinematics) -> FloatArray:
+    q = sc.initial.q
+    assert q is not None
+    if len(q) != kin.n:
+        raise ScenarioError(
+            f"needs {kin.n} joint values ({', '.join(kin.joint_names)}), got {len(q)}",
+            source=sc.source,
+            field="[initial].q",
+        )
+    return np.asarray(q, dtype=float)
+
+
+def _check_in_range(sc: Scenario, kin: ArmKinematics, q: FloatArray) -> None:
+    lo, hi = kin.range[:, 0], kin.range[:, 1]
+    bad = np.flatnonzero((q < lo - 1e-9) | (q > hi + 1e-9))
+    if bad.size:
+        i = int(bad[0])
+        raise ScenarioError(
+            f"unreachable start pose: joint {kin.joint_names[i]} = {q[i]:.4g} rad is outside its range "
+            f"[{lo[i]:.4g}, {hi[i]:.4g}]",
+            source=sc.source,
+            field="[initial]",
+        )
+
+
+def resolve_initial_q(sc: Scenario, model: mujoco.MjModel, kin: ArmKinematics) -> FloatArray:
+    """The start configuration of ``[initial]`` before any self-motion: the given ``q`` or a
+    keyframe's, plus the seeded noise (clipped 1e-3 rad inside the joint ranges).
+
+    Raises:
+        ScenarioError: wrong ``q`` length, no or unknown keyframe, a start outside the ranges.
+    """
+    init = sc.initial
+    mode = init.resolved_mode
+    base = mode if mode != "optimize" else (init.optimize_from or ("q" if init.q is not None else "keyframe"))
+    q = _given_q(sc, kin) if base == "q" else _keyframe_q(sc, model, kin)
+    if init.noise > 0:
+        rng = np.random.default_rng(sc.seed)
+        q = q + rng.normal(0.0, init.noise, size=q.shape)
+        q = np.clip(q, kin.range[:, 0] + 1e-3, kin.range[:, 1] - 1e-3)
+    _check_in_range(sc, kin, q)
+    return q
+
+
+def optimize_start(
+    kin: ArmKinematics, config: ControllerConfig, velocity_limits: FloatArray, q: FloatArray, seconds: float
+) -> FloatArray:
+    """Self-motion before the path starts: integrate the controller kinematically
+    (``q += qdot dt``) holding the start end-effector pose, for ``seconds`` or until the
+    strategy's measure stops improving; returns the configuration reached."""
+    strat = make_strategy(config.strategy)
+    if not strat.uses_gradient:
+        return q.copy()
+    model = kin.model
+    d = mujoco.MjData(model)
+    d.qpos[:] = model.qpos0
+    kin.set_q(d, q)
+    pos0, R0 = kin.site_pose(d)
+    quat0 = np.empty(4)
+    mujoco.mju_mat2Quat(quat0, R0.reshape(-1))
+    # kinematic pre-phase: no contact geometry needed
+    ctrl = FaultTolerantController(kin, config.with_changes(floor_avoidance=False), velocity_limits)
+    zero = np.zeros(3)
+    qq = q.copy()
+    weights = ctrl.weights
+    best = strat.measure(fault_tolerance(kin.jacobian(d)), weights)
+    stall = 0
+    for _ in range(int(seconds / config.dt)):
+        out = ctrl.step(d, pos0, quat0, zero, zero)
+        qq = qq + out.qdot * config.dt
+        kin.set_q(d, qq)
+        val = strat.measure(out.measures, weights)
+        stall = stall + 1 if val <= best + 1e-7 else 0
+        best = max(best, val)
+        if stall > 50:
+            break
+    return qq

@@ -273,6 +273,15 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     return run_campaign_cli(args)
 
 
+def cmd_schema(args: argparse.Namespace) -> int:
+    import json
+
+    from ftcontrol.sim.schema_doc import scenario_json_schema, schema_markdown
+
+    sys.stdout.write(schema_markdown() if args.markdown else json.dumps(scenario_json_schema(), indent=2) + "\n")
+    return 0
+
+
 # ---------------------------------------------------------------------- parser
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``ftcontrol`` command."""
@@ -345,6 +354,10 @@ def build_parser() -> argparse.ArgumentParser:
     dh.add_argument("-o", "--output", required=True, help="output MJCF file")
     dh.add_argument("--modified", action="store_true", help="the table is modified (proximal, Craig) DH")
     dh.set_defaults(func=cmd_model_from_dh)
+
+    sc = sub.add_parser("schema", help="print the JSON Schema of a scenario file (or, --markdown, a reference)")
+    sc.add_argument("--markdown", action="store_true", help="print a Markdown reference of every table and key")
+    sc.set_defaults(func=cmd_schema)
     return p
 
 

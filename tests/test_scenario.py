@@ -131,3 +131,97 @@ def test_with_overrides_revalidates() -> None:
     assert sc.with_strategy("min-norm").controller.strategy == "min-norm"
     with pytest.raises(Exception):
         sc.with_strategy("telepathy")
+
+
+# ---------------------------------------------------------------------- schema and allowed keys
+
+
+def test_schema_command_prints_json_schema_with_every_path_type(capsys: pytest.CaptureFixture[str]) -> None:
+    from ftcontrol.sim.path_specs import PATH_TYPES
+
+    assert cli.main(["schema"]) == 0
+    schema = json.loads(capsys.readouterr().out)
+    assert "source" not in schema["properties"]
+    assert set(schema["required"]) == {"model", "path"}
+    mapping = schema["properties"]["path"]["discriminator"]["mapping"]
+    assert set(mapping) == set(PATH_TYPES)
+    for ref in mapping.values():
+        sub = schema["$defs"][ref.rsplit("/", 1)[-1]]
+        assert sub["additionalProperties"] is False
+        assert all("description" in prop for prop in sub["properties"].values())
+
+
+def test_schema_markdown_command_and_readme_block(capsys: pytest.CaptureFixture[str]) -> None:
+    from ftcontrol.sim.path_specs import PATH_TYPES
+    from ftcontrol.sim.schema_doc import schema_markdown
+
+    assert cli.main(["schema", "--markdown"]) == 0
+    text = capsys.readouterr().out
+    assert text == schema_markdown()
+    for kind in PATH_TYPES:
+        assert f'`type = "{kind}"`' in text
+    for table in ("[model]", "[controller]", "[initial]", "[[failures]]", "[path].points"):
+        assert table in text
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    start, end = "<!-- scenario-schema:start -->\n", "<!-- scenario-schema:end -->"
+    assert start in readme and end in readme
+    block = readme.split(start, 1)[1].split(end, 1)[0]
+    assert block == text, "README scenario reference is stale: paste `ftcontrol schema --markdown` between the markers"
+
+
+def test_every_scenario_field_is_described() -> None:
+    from ftcontrol.sim.schema_doc import scenario_json_schema
+
+    schema = scenario_json_schema()
+    for name, sub in [("Scenario", schema), *schema["$defs"].items()]:
+        for key, prop in sub.get("properties", {}).items():
+            assert prop.get("description"), f"{name}.{key} has no description"
+
+
+ALLOWED_CASES = {
+    "hold": ('type = "hold"\nduration = 2.0\nradius = 0.1', "[path].radius", ["type", "duration", "tolerance", "orientation_tolerance", "settle"]),
+    "line": ('type = "line"\nduration = 2.0\noffset = [-0.3, 0.3, 0.0]\nspeed = 2', "[path].speed", ["type", "duration", "tolerance", "orientation_tolerance", "settle", "end", "offset"]),
+    "circle": ('type = "circle"\nduration = 2.0\nradius = 0.1\nnormal = [0, 0, 1]\nsize = 1', "[path].size", ["type", "duration", "tolerance", "orientation_tolerance", "settle", "normal", "center", "turns", "radius"]),
+    "figure-eight": ('type = "figure-eight"\nduration = 2.0\nsize = 0.1\nnormal = [0, 0, 1]\nradius = 1', "[path].radius", ["type", "duration", "tolerance", "orientation_tolerance", "settle", "normal", "center", "turns", "size"]),
+    "waypoints": ('type = "waypoints"\nduration = 2.0\npoints = [{ time = 1.0, position = [0, 0, 0] }]\nend = [0, 0, 0]', "[path].end", ["type", "duration", "tolerance", "orientation_tolerance", "settle", "points"]),
+    "waypoint": ('type = "waypoints"\nduration = 2.0\npoints = [{ time = 1.0, position = [0, 0, 0], speed = 1 }]', "[path].points[0].speed", ["time", "position", "quat", "rpy"]),
+}
+
+
+@pytest.mark.parametrize("case", sorted(ALLOWED_CASES))
+def test_unknown_path_key_lists_exactly_the_allowed_keys(case: str, tmp_path: Path) -> None:
+    path, field, allowed = ALLOWED_CASES[case]
+    f = tmp_path / "bad.toml"
+    f.write_text(template(path=path))
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(f)
+    msg = str(info.value)
+    assert "\n" not in msg
+    assert msg.startswith(f"{f}: {field}: unknown key; allowed: "), msg
+    assert msg.split("allowed: ", 1)[1].split(", ") == allowed
+
+
+def test_unknown_top_level_and_section_keys_list_allowed_keys(tmp_path: Path) -> None:
+    f = tmp_path / "bad.toml"
+    f.write_text(template(top='name = "bad"\ncolour = "red"'))
+    with pytest.raises(ScenarioError, match=r"colour: unknown key; allowed: name, description, seed, model, path, controller, initial, failures$"):
+        load_scenario(f)
+    f.write_text(template(initial="q = [0.0, 1.5, -1.0]\nspeed = 1"))
+    with pytest.raises(ScenarioError, match=r"\[initial\]\.speed: unknown key; allowed: mode, q, key, optimize_from, optimize_time, noise$"):
+        load_scenario(f)
+
+
+def test_path_errors_at_load_name_the_field(tmp_path: Path) -> None:
+    f = tmp_path / "bad.toml"
+    cases = {
+        'type = "circle"\nduration = 2.0\nradius = -1\nnormal = [0, 0, 1]': "[path].radius: must be > 0, got -1",
+        'type = "circle"\nduration = 2.0\nradius = 0.1\nnormal = [0, 0, 0]': "[path].normal: must be nonzero",
+        'type = "line"\nduration = 2.0\noffset = [0, 0]': "[path].offset: must be a list of 3 numbers, got 2 items",
+        'type = "waypoints"\npoints = [{ time = 1.0, position = [0, 0, 0] }]': "[path].duration: missing required key",
+        "duration = 2.0": "[path].type: missing required key; one of hold, line, circle, figure-eight, waypoints",
+    }
+    for path, expected in cases.items():
+        f.write_text(template(path=path))
+        with pytest.raises(ScenarioError) as info:
+            load_scenario(f)
+        assert str(info.value).startswith(f"{f}: {expected}"), str(info.value)

@@ -89,10 +89,12 @@ def _nonzero(value: list[float]) -> list[float]:
 
 
 Number = Annotated[float, BeforeValidator(_number)]
-Positive = Annotated[float, BeforeValidator(_positive), Field(gt=0)]
-NonNegative = Annotated[float, BeforeValidator(_non_negative), Field(ge=0)]
-Vec3 = Annotated[list[Number], BeforeValidator(_items(3)), Field(min_length=3, max_length=3)]
-Vec4 = Annotated[list[Number], BeforeValidator(_items(4)), Field(min_length=4, max_length=4)]
+# constraints before the BeforeValidator: they land in the JSON Schema (exclusiveMinimum,
+# minItems, ...) while the messages are the validators' own (they run first)
+Positive = Annotated[float, Field(gt=0), BeforeValidator(_positive)]
+NonNegative = Annotated[float, Field(ge=0), BeforeValidator(_non_negative)]
+Vec3 = Annotated[list[Number], Field(min_length=3, max_length=3), BeforeValidator(_items(3))]
+Vec4 = Annotated[list[Number], Field(min_length=4, max_length=4), BeforeValidator(_items(4))]
 Direction = Annotated[Vec3, AfterValidator(_nonzero)]
 Quaternion = Annotated[Vec4, AfterValidator(_nonzero)]
 

@@ -77,11 +77,17 @@ class _Strict(BaseModel):
 class ModelSection(_Strict):
     """``[model]``: the arm."""
 
-    path: str
-    site: str = "ee"
-    task: str | list[int | str] = "pose"
-    scale: float | None = Field(default=None, gt=0)
-    joints: list[str] | None = None
+    path: str = Field(description="MuJoCo MJCF file of the arm, relative to the scenario file")
+    site: str = Field(default="ee", description="end-effector site name")
+    task: str | list[int | str] = Field(
+        default="pose",
+        description='task coordinates: "pose", "position", "planar-xy", a comma list such as "x,y,rz", '
+        "or a list of indices/names of (x, y, z, rx, ry, rz)",
+    )
+    scale: float | None = Field(
+        default=None, gt=0, description="length L in metres scaling the measures (default: the arm's reach)"
+    )
+    joints: list[str] | None = Field(default=None, description="arm joint names (default: every hinge/slide joint)")
 
     _fin = field_validator("scale")(_finite)
 
@@ -89,12 +95,20 @@ class ModelSection(_Strict):
 class InitialSection(_Strict):
     """``[initial]``: the start configuration."""
 
-    mode: Literal["q", "keyframe", "optimize"] | None = None
-    q: list[float] | None = None
-    key: str | None = None
-    optimize_from: Literal["q", "keyframe"] | None = None
-    optimize_time: float = Field(default=3.0, gt=0)
-    noise: float = Field(default=0.0, ge=0)
+    mode: Literal["q", "keyframe", "optimize"] | None = Field(
+        default=None,
+        description='start configuration: "q" (given), "keyframe" (the model\'s), "optimize" (self-motion '
+        'from one of these first); default "q" when q is given, else "keyframe"',
+    )
+    q: list[float] | None = Field(default=None, description="start joint angles in rad, one per arm joint")
+    key: str | None = Field(default=None, description="keyframe name (default: the model's first keyframe)")
+    optimize_from: Literal["q", "keyframe"] | None = Field(
+        default=None, description='start of the self-motion with mode = "optimize" (default: q if given)'
+    )
+    optimize_time: float = Field(default=3.0, gt=0, description="seconds of self-motion with mode = \"optimize\"")
+    noise: float = Field(
+        default=0.0, ge=0, description="rad, standard deviation of a perturbation of the start q seeded by `seed`"
+    )
 
     _fin = field_validator("q", "optimize_time", "noise")(_finite)
 
@@ -118,10 +132,12 @@ class InitialSection(_Strict):
 class FailureSection(_Strict):
     """One ``[[failures]]`` entry: a joint that locks at ``time``."""
 
-    joint: str
-    time: float = Field(ge=0)
-    mode: Literal["locked"] = "locked"
-    detection_delay: float = Field(default=0.0, ge=0)
+    joint: str = Field(description="name of the joint that fails")
+    time: float = Field(ge=0, description="failure time in seconds, within [0, duration + settle)")
+    mode: Literal["locked"] = Field(default="locked", description="failure mode: the joint locks (brakes)")
+    detection_delay: float = Field(
+        default=0.0, ge=0, description="seconds between the failure and the controller learning of it"
+    )
 
     _fin = field_validator("time", "detection_delay")(_finite)
 
@@ -130,14 +146,14 @@ class Scenario(_Strict):
     """A validated scenario. ``source`` is the file it came from; ``model.path`` is
     resolved relative to it by :attr:`model_path`."""
 
-    name: str | None = None
-    description: str = ""
-    seed: int = 0
-    model: ModelSection
-    path: PathSpec
-    controller: ControllerConfig = ControllerConfig()
-    initial: InitialSection = InitialSection()
-    failures: list[FailureSection] = []
+    name: str | None = Field(default=None, description="scenario name (default: the file's stem)")
+    description: str = Field(default="", description="free text")
+    seed: int = Field(default=0, description="seed of the start-pose noise (campaigns vary it)")
+    model: ModelSection = Field(description="the arm")
+    path: PathSpec = Field(description="the end-effector target path, by type")
+    controller: ControllerConfig = Field(default=ControllerConfig(), description="controller parameters")
+    initial: InitialSection = Field(default=InitialSection(), description="the start configuration")
+    failures: list[FailureSection] = Field(default=[], description="locked-joint failures")
     source: str = Field(default="<scenario>", exclude=True)
 
     @model_validator(mode="after")

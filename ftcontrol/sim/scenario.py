@@ -14,7 +14,7 @@ A scenario says which arm, which task, which path, which controller and which fa
 
     [path]
     type = "circle"                    # hold | line | circle | figure-eight | waypoints
-    duration = 8.0                     # s; more keys per type (see ftcontrol.sim.trajectories)
+    duration = 8.0                     # s; more keys per type (see ftcontrol.sim.path_specs)
     radius = 0.12
     normal = [0, 0, 1]
     tolerance = 0.005                  # m, decides task_completed (default 5 mm)
@@ -53,7 +53,8 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from ftcontrol.control.config import ControllerConfig
-from ftcontrol.errors import ScenarioError
+from ftcontrol.errors import InputError, ScenarioError
+from ftcontrol.sim.path_specs import PathSpec
 from ftcontrol.validation import first_error
 
 __all__ = ["Scenario", "load_scenario", "default_scenario_path", "SCENARIO_DIR"]
@@ -76,11 +77,17 @@ class _Strict(BaseModel):
 class ModelSection(_Strict):
     """``[model]``: the arm."""
 
-    path: str
-    site: str = "ee"
-    task: str | list[int | str] = "pose"
-    scale: float | None = Field(default=None, gt=0)
-    joints: list[str] | None = None
+    path: str = Field(description="MuJoCo MJCF file of the arm, relative to the scenario file")
+    site: str = Field(default="ee", description="end-effector site name")
+    task: str | list[int | str] = Field(
+        default="pose",
+        description='task coordinates: "pose", "position", "planar-xy", a comma list such as "x,y,rz", '
+        "or a list of indices/names of (x, y, z, rx, ry, rz)",
+    )
+    scale: float | None = Field(
+        default=None, gt=0, description="length L in metres scaling the measures (default: the arm's reach)"
+    )
+    joints: list[str] | None = Field(default=None, description="arm joint names (default: every hinge/slide joint)")
 
     _fin = field_validator("scale")(_finite)
 
@@ -88,12 +95,20 @@ class ModelSection(_Strict):
 class InitialSection(_Strict):
     """``[initial]``: the start configuration."""
 
-    mode: Literal["q", "keyframe", "optimize"] | None = None
-    q: list[float] | None = None
-    key: str | None = None
-    optimize_from: Literal["q", "keyframe"] | None = None
-    optimize_time: float = Field(default=3.0, gt=0)
-    noise: float = Field(default=0.0, ge=0)
+    mode: Literal["q", "keyframe", "optimize"] | None = Field(
+        default=None,
+        description='start configuration: "q" (given), "keyframe" (the model\'s), "optimize" (self-motion '
+        'from one of these first); default "q" when q is given, else "keyframe"',
+    )
+    q: list[float] | None = Field(default=None, description="start joint angles in rad, one per arm joint")
+    key: str | None = Field(default=None, description="keyframe name (default: the model's first keyframe)")
+    optimize_from: Literal["q", "keyframe"] | None = Field(
+        default=None, description='start of the self-motion with mode = "optimize" (default: q if given)'
+    )
+    optimize_time: float = Field(default=3.0, gt=0, description="seconds of self-motion with mode = \"optimize\"")
+    noise: float = Field(
+        default=0.0, ge=0, description="rad, standard deviation of a perturbation of the start q seeded by `seed`"
+    )
 
     _fin = field_validator("q", "optimize_time", "noise")(_finite)
 
@@ -117,10 +132,12 @@ class InitialSection(_Strict):
 class FailureSection(_Strict):
     """One ``[[failures]]`` entry: a joint that locks at ``time``."""
 
-    joint: str
-    time: float = Field(ge=0)
-    mode: Literal["locked"] = "locked"
-    detection_delay: float = Field(default=0.0, ge=0)
+    joint: str = Field(description="name of the joint that fails")
+    time: float = Field(ge=0, description="failure time in seconds, within [0, duration + settle)")
+    mode: Literal["locked"] = Field(default="locked", description="failure mode: the joint locks (brakes)")
+    detection_delay: float = Field(
+        default=0.0, ge=0, description="seconds between the failure and the controller learning of it"
+    )
 
     _fin = field_validator("time", "detection_delay")(_finite)
 
@@ -129,32 +146,21 @@ class Scenario(_Strict):
     """A validated scenario. ``source`` is the file it came from; ``model.path`` is
     resolved relative to it by :attr:`model_path`."""
 
-    name: str | None = None
-    description: str = ""
-    seed: int = 0
-    model: ModelSection
-    path: dict[str, Any]
-    controller: ControllerConfig = ControllerConfig()
-    initial: InitialSection = InitialSection()
-    failures: list[FailureSection] = []
+    name: str | None = Field(default=None, description="scenario name (default: the file's stem)")
+    description: str = Field(default="", description="free text")
+    seed: int = Field(default=0, description="seed of the start-pose noise (campaigns vary it)")
+    model: ModelSection = Field(description="the arm")
+    path: PathSpec = Field(description="the end-effector target path, by type")
+    controller: ControllerConfig = Field(default=ControllerConfig(), description="controller parameters")
+    initial: InitialSection = Field(default=InitialSection(), description="the start configuration")
+    failures: list[FailureSection] = Field(default=[], description="locked-joint failures")
     source: str = Field(default="<scenario>", exclude=True)
 
-    @field_validator("path")
-    @classmethod
-    def _path(cls, v: dict[str, Any]) -> dict[str, Any]:
-        if "type" not in v:
-            raise ValueError("missing key 'type'")
-        if "duration" not in v:
-            raise ValueError("missing key 'duration'")
-        d = v["duration"]
-        if not isinstance(d, (int, float)) or isinstance(d, bool) or not math.isfinite(d) or d <= 0:
-            raise ValueError(f"duration must be a finite number > 0, got {d!r}")
-        for k in ("tolerance", "orientation_tolerance", "settle"):
-            if k in v:
-                x = v[k]
-                if not isinstance(x, (int, float)) or isinstance(x, bool) or not math.isfinite(x) or x < 0:
-                    raise ValueError(f"{k} must be a finite number >= 0, got {x!r}")
-        return v
+    @model_validator(mode="after")
+    def _duration_given(self) -> Scenario:
+        if self.path.duration is None:  # only waypoints may omit it, and not in a scenario file
+            raise InputError("missing required key", field="path.duration")
+        return self
 
     @property
     def model_path(self) -> Path:
@@ -172,22 +178,22 @@ class Scenario(_Strict):
     @property
     def tolerance(self) -> float:
         """Position tolerance (m) deciding ``task_completed`` (default 5 mm)."""
-        return float(self.path.get("tolerance", 0.005))
+        return float(self.path.tolerance)
 
     @property
     def orientation_tolerance(self) -> float:
         """Orientation tolerance (rad) deciding ``task_completed`` (default 0.05 rad)."""
-        return float(self.path.get("orientation_tolerance", 0.05))
+        return float(self.path.orientation_tolerance)
 
     @property
     def settle(self) -> float:
         """Simulated time after the path ends (s, default 0.5)."""
-        return float(self.path.get("settle", 0.5))
+        return float(self.path.settle)
 
     @property
     def duration(self) -> float:
         """Path duration (s)."""
-        return float(self.path["duration"])
+        return self.path.resolved_duration
 
     @property
     def end_time(self) -> float:
@@ -195,8 +201,9 @@ class Scenario(_Strict):
         return self.duration + self.settle
 
     def path_spec(self) -> dict[str, Any]:
-        """The ``[path]`` table without the evaluation keys, for :func:`ftcontrol.sim.trajectories.make_path`."""
-        return {k: v for k, v in self.path.items() if k not in ("tolerance", "orientation_tolerance", "settle")}
+        """The ``[path]`` table without the evaluation keys (and without unset optional keys),
+        for :func:`ftcontrol.sim.path_specs.make_path`."""
+        return self.path.model_dump(exclude={"tolerance", "orientation_tolerance", "settle"}, exclude_none=True)
 
     def with_overrides(self, **changes: Any) -> Scenario:
         """A copy with top-level fields replaced (e.g. ``failures=[...]``, ``seed=3``)."""

@@ -136,7 +136,9 @@ def cmd_analyze(args: argparse.Namespace) -> int:
         rep = analyze_report(J, names, failures=args.failures)
     else:
         from ftcontrol.core.kinematics import ArmKinematics, load_model
+        from ftcontrol.resources import resolve_model
 
+        args.model = str(resolve_model(args.model))  # a path, or a shipped model's name (kuka_iiwa14.xml)
         model = load_model(args.model)
         if args.scale is not None and not (math.isfinite(args.scale) and args.scale > 0):
             raise InputError(f"must be a positive length in metres, got {args.scale}", field="--scale")
@@ -162,12 +164,10 @@ def cmd_analyze(args: argparse.Namespace) -> int:
 
 # ---------------------------------------------------------------------- run
 def _resolve_scenario_path(arg: str | None) -> Path:
-    if arg is not None:
-        return Path(arg)
-    from ftcontrol.sim.scenario import default_scenario_path
+    """A scenario path, or a shipped scenario's name (``planar3r_hold``); None: the default scenario."""
+    from ftcontrol.resources import resolve_scenario
 
-    local = Path.cwd() / "scenarios" / "iiwa_pose_circle.toml"
-    return local if local.is_file() else default_scenario_path()
+    return resolve_scenario(arg)
 
 
 def _fmt(x: Any, unit: str = "", scale: float = 1.0, digits: int = 3) -> str:

@@ -54,11 +54,13 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from ftcontrol.control.config import ControllerConfig
 from ftcontrol.errors import ScenarioError
+from ftcontrol.resources import default_scenario, scenario_dir
 from ftcontrol.validation import first_error
 
 __all__ = ["Scenario", "load_scenario", "default_scenario_path", "SCENARIO_DIR"]
 
-SCENARIO_DIR = Path(__file__).resolve().parents[2] / "scenarios"
+SCENARIO_DIR: Path = scenario_dir()
+"""The shipped scenarios' folder (see :mod:`ftcontrol.resources`)."""
 
 
 def _finite(v: Any, info: Any) -> Any:
@@ -262,5 +264,5 @@ def load_scenario(path: str | Path) -> Scenario:
 
 
 def default_scenario_path() -> Path:
-    """The default scenario (``scenarios/iiwa_pose_circle.toml``)."""
-    return SCENARIO_DIR / "iiwa_pose_circle.toml"
+    """The default scenario, the shipped ``iiwa_pose_circle.toml`` (see :mod:`ftcontrol.resources`)."""
+    return default_scenario()

@@ -43,6 +43,13 @@ def test_expected_models_exist() -> None:
     assert {"planar3r.xml", "planar4r.xml", "kuka_iiwa14.xml", "franka_panda.xml"} <= names
 
 
+def test_models_tested_here_are_the_shipped_ones() -> None:
+    from ftcontrol.resources import model_dir, shipped_models
+
+    assert model_dir() == MODELS
+    assert shipped_models() == [p.name for p in MODEL_FILES]
+
+
 # --------------------------------------------------------------------------- common checks
 
 

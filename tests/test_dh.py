@@ -7,6 +7,7 @@ The truth is the product of DH transforms written out independently here with nu
 from __future__ import annotations
 
 import math
+import os
 from pathlib import Path
 
 import mujoco
@@ -15,7 +16,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from ftcontrol.io import dh
+from ftcontrol.io import dh, dh_mjcf
 from ftcontrol.io.dh import DHRow, DHTable, dh_to_mjcf, read_dh_table, write_dh_model
 from ftcontrol.errors import DHTableError, InputError, ModelError
 
@@ -318,7 +319,7 @@ def test_write_dh_model_bad_table_leaves_no_file(tmp_path: Path) -> None:
 
 
 def test_write_dh_model_compile_failure_leaves_no_file(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(dh, "dh_to_mjcf", lambda rows, **kw: "<mujoco><worldbody><oops/></worldbody></mujoco>")
+    monkeypatch.setattr(dh_mjcf, "dh_to_mjcf", lambda rows, **kw: "<mujoco><worldbody><oops/></worldbody></mujoco>")
     out = tmp_path / "out.xml"
     with pytest.raises(ModelError):
         write_dh_model(DH_DIR / "kuka_iiwa14_dh.csv", out)
@@ -329,7 +330,7 @@ def test_write_dh_model_write_failure_leaves_no_file(tmp_path: Path, monkeypatch
     def boom(src: str, dst: object) -> None:
         raise OSError("disk full")
 
-    monkeypatch.setattr(dh.os, "replace", boom)
+    monkeypatch.setattr(os, "replace", boom)
     out = tmp_path / "out.xml"
     with pytest.raises(ModelError, match="disk full"):
         write_dh_model(DH_DIR / "kuka_iiwa14_dh.csv", out)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -10,7 +9,8 @@ from typing import Any
 from ftcontrol.sim.trace import RunTrace
 from ftcontrol.sim.scenario import Scenario
 from ftcontrol.sim.simulation import Simulation, build_simulation
-from ftcontrol.io.summary import summarize, write_json_atomic
+from ftcontrol.io.atomic import atomic_path, atomic_write_json
+from ftcontrol.io.summary import summarize
 
 __all__ = ["RunResult", "run_scenario", "summary_of"]
 
@@ -94,24 +94,23 @@ def run_scenario(
             from ftcontrol.io.rerun_log import write_recording
 
             rrd_path = out_dir / "run.rrd"
-            tmp = out_dir / f".run.{os.getpid()}.tmp.rrd"
-            write_recording(
-                tmp,
-                model=sim.model,
-                model_path=scenario.model_path,
-                kinematics=sim.kinematics,
-                record=rec,
-                recording_name=recording_name or f"{scenario.display_name} [{summary['strategy']}]",
-                target_path_points=sim.path.positions(400),
-                complete=sim.complete,
-            )
-            os.replace(tmp, rrd_path)
+            with atomic_path(rrd_path) as tmp:
+                write_recording(
+                    tmp,
+                    model=sim.model,
+                    model_path=scenario.model_path,
+                    kinematics=sim.kinematics,
+                    record=rec,
+                    recording_name=recording_name or f"{scenario.display_name} [{summary['strategy']}]",
+                    target_path_points=sim.path.positions(400),
+                    complete=sim.complete,
+                )
             if spawn:
                 from ftcontrol.io.rerun_log import spawn_viewer
 
                 spawn_viewer(rrd_path)
         summary_path = out_dir / "summary.json"
-        write_json_atomic(summary_path, summary)
+        atomic_write_json(summary_path, summary)
     if not sim.complete:
         raise KeyboardInterrupt
     return RunResult(summary, rec, sim, rrd_path, summary_path)

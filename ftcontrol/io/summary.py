@@ -32,18 +32,14 @@ those with ``t >=`` it (the transient before detection included).
 
 from __future__ import annotations
 
-import json
 import math
-import os
-import tempfile
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from ftcontrol.sim.trace import RunTrace
 
-__all__ = ["SUMMARY_FORMAT", "csv_value", "summarize", "tracking_stats", "write_json_atomic"]
+__all__ = ["SUMMARY_FORMAT", "csv_value", "summarize", "tracking_stats"]
 
 SUMMARY_FORMAT = "ftcontrol.summary/1"
 
@@ -153,22 +149,6 @@ def summarize(
         "realtime_factor": float(sim_time / wall_time) if wall_time > 0 else None,
         "complete": bool(complete),
     }
-
-
-def write_json_atomic(path: Path, obj: Any) -> None:
-    """Write JSON to ``path`` through a temporary file and a rename (never half-written)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        os.chmod(tmp, 0o644)
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            json.dump(obj, fh, indent=2, allow_nan=False)
-            fh.write("\n")
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 def csv_value(v: Any) -> str:

@@ -17,7 +17,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from ftcontrol.experiments.campaign import _execute_local, resolve_campaign
+from ftcontrol.experiments.campaign import execute_local, resolve_campaign
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -37,7 +37,7 @@ def bench(scenario: Path, workers: int, times: str, strategies: str, root: Path)
         stamps.append(time.perf_counter())
 
     t0 = time.perf_counter()
-    _execute_local(str(plan.scenario_path), list(plan.cells), workers, on_row)
+    execute_local(str(plan.scenario_path), list(plan.cells), workers, on_row)
     dt = time.perf_counter() - t0
     errors = [r for r in rows if r.get("error")]
     if errors:

@@ -213,15 +213,13 @@ def print_summary(s: dict[str, Any]) -> None:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
+    from ftcontrol.control.strategies import get_strategy
     from ftcontrol.experiments.runner import run_scenario
     from ftcontrol.sim.scenario import load_scenario
 
     sc = load_scenario(_resolve_scenario_path(args.scenario))
     if args.strategy is not None:
-        from ftcontrol.control import STRATEGIES
-
-        if args.strategy not in STRATEGIES:
-            raise InputError(f"unknown strategy {args.strategy!r}; valid: {', '.join(STRATEGIES)}", field="--strategy")
+        get_strategy(args.strategy, field="--strategy")
     out = Path(args.out) if args.out else Path("runs") / sc.display_name
     try:
         res = run_scenario(
@@ -253,7 +251,7 @@ def cmd_figures(args: argparse.Namespace) -> int:
 
 
 def cmd_model_from_dh(args: argparse.Namespace) -> int:
-    from ftcontrol.io.dh import write_dh_model
+    from ftcontrol.io.dh_mjcf import write_dh_model
 
     out = write_dh_model(args.table, args.output, modified=args.modified)
     print(f"wrote {out}")
@@ -261,16 +259,39 @@ def cmd_model_from_dh(args: argparse.Namespace) -> int:
 
 
 # ---------------------------------------------------------------------- compare / campaign
-def cmd_compare(args: argparse.Namespace) -> int:
-    from ftcontrol.experiments.compare import run_compare
+def _check_workers(workers: int) -> None:
+    if workers < 1:
+        raise InputError(f"must be >= 1, got {workers}", field="--workers")
 
-    return run_compare(args)
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    from ftcontrol.experiments.compare import compare_strategies, parse_strategies
+    from ftcontrol.sim.scenario import load_scenario
+
+    sc = load_scenario(args.scenario)
+    strategies = parse_strategies(args.strategies)
+    _check_workers(args.workers)
+    out = Path(args.out) if args.out else Path("runs") / f"compare-{sc.display_name}"
+    compare_strategies(sc, strategies, out, log=not args.no_log, workers=args.workers)
+    return 0
 
 
 def cmd_campaign(args: argparse.Namespace) -> int:
-    from ftcontrol.experiments.campaign import run_campaign_cli
+    """``ftcontrol campaign``; 130 after Ctrl-C (the finished cells are kept)."""
+    from ftcontrol.experiments.campaign import resolve_campaign, run_campaign
 
-    return run_campaign_cli(args)
+    _check_workers(args.workers)
+    plan = resolve_campaign(
+        args.scenario, strategies=args.strategies, joints=args.joints, times=args.times, failures=args.failures,
+        seed=args.seed, seeds=args.seeds, out_dir=args.out,
+    )
+    try:
+        run_campaign(plan, workers=args.workers, backend=args.backend, address=args.address, resume=args.resume)
+    except KeyboardInterrupt:
+        print(f"ftcontrol: interrupted; finished cells are in {plan.out_dir / 'results.csv'} "
+              f"(continue with the same command and --resume)", file=sys.stderr)
+        return 130
+    return 0
 
 
 # ---------------------------------------------------------------------- parser
@@ -302,7 +323,9 @@ def build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser("run", help="simulate a scenario and log it to Rerun",
                        description="Run a scenario (default: scenarios/iiwa_pose_circle.toml); writes DIR/run.rrd and DIR/summary.json.")
     r.add_argument("scenario", nargs="?", help="scenario TOML file (default: the iiwa pose circle with one failure)")
-    r.add_argument("--strategy", help="override [controller].strategy")
+    from ftcontrol.control.strategies import strategy_names
+
+    r.add_argument("--strategy", metavar="NAME", help=f"override [controller].strategy ({', '.join(strategy_names())})")
     r.add_argument("--out", help="output folder (default: runs/<scenario name>)")
     r.add_argument("--no-log", action="store_true", help="do not write the Rerun recording")
     r.add_argument("--spawn", action="store_true", help="open the recording in the Rerun viewer")
@@ -324,7 +347,9 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--times", default="5", help="N evenly spaced failure times over the path, or t1,t2,... in s")
     g.add_argument("--failures", type=int, default=1, choices=[1, 2], help="joints failing per cell (1 or 2)")
     g.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
-    g.add_argument("--backend", default="local", choices=["local", "ray"], help="local processes or a Ray cluster")
+    from ftcontrol.experiments.campaign import BACKENDS
+
+    g.add_argument("--backend", default="local", choices=list(BACKENDS), help="local processes or a Ray cluster")
     g.add_argument("--address", help="Ray cluster address (default: start a local one)")
     g.add_argument("--out", help="output folder (default: runs/campaign-<scenario>)")
     g.add_argument("--seed", type=int, default=0, help="base seed (default 0)")

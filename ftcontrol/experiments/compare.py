@@ -20,7 +20,6 @@ when named explicitly.
 
 from __future__ import annotations
 
-import argparse
 import csv
 import io
 import math
@@ -32,17 +31,18 @@ from typing import Any
 
 import numpy as np
 
-from ftcontrol.control import STRATEGIES
-from ftcontrol.errors import InputError, ScenarioError
+from ftcontrol.errors import InputError
+from ftcontrol.experiments.strategy_choice import parse_strategies, resolve_strategies
+from ftcontrol.io.atomic import atomic_path, atomic_write_text
 from ftcontrol.io.summary import csv_value
-from ftcontrol.sim.scenario import Scenario, load_scenario
+from ftcontrol.sim.scenario import Scenario
+from ftcontrol.sim.simulation import build_simulation
 
 __all__ = [
     "COLUMNS",
     "compare_strategies",
     "parse_strategies",
     "resolve_strategies",
-    "run_compare",
     "summary_row",
 ]
 
@@ -65,61 +65,6 @@ COLUMNS: tuple[tuple[str, str], ...] = (
     ("realtime_factor", "x real time"),
 )
 """(csv column, human heading) of the comparison table, in order."""
-
-
-# ---------------------------------------------------------------------------- strategies
-def parse_strategies(text: str | None, *, field: str = "--strategies") -> list[str] | None:
-    """Parse ``--strategies``: ``None``/``"all"`` gives ``None`` (all, skipping the ones
-    the arm cannot use), else the comma list (validated against :data:`STRATEGIES`).
-
-    Raises:
-        InputError: an unknown or repeated name, or an empty list.
-    """
-    if text is None or text.strip().lower() == "all":
-        return None
-    names = [s.strip() for s in text.split(",") if s.strip()]
-    if not names:
-        raise InputError(f"empty strategy list; valid: {', '.join(STRATEGIES)}", field=field)
-    for s in names:
-        if s not in STRATEGIES:
-            raise InputError(f"unknown strategy {s!r}; valid: {', '.join(STRATEGIES)}", field=field)
-    if len(set(names)) != len(names):
-        raise InputError(f"a strategy is listed twice: {','.join(names)}", field=field)
-    return names
-
-
-def resolve_strategies(
-    sc: Scenario, strategies: Sequence[str] | None, *, field: str = "--strategies", quiet: bool = False
-) -> list[str]:
-    """The strategies to run on ``sc``: each is checked by building the simulation.
-
-    ``strategies=None`` means all of :data:`STRATEGIES`; those the arm cannot use are
-    skipped with a printed note. A strategy named explicitly that the arm cannot use is an
-    :class:`InputError`. Other scenario errors propagate unchanged.
-    """
-    from ftcontrol.sim.simulation import build_simulation
-
-    explicit = strategies is not None
-    names = list(STRATEGIES) if strategies is None else list(strategies)
-    for s in names:
-        if s not in STRATEGIES:
-            raise InputError(f"unknown strategy {s!r}; valid: {', '.join(STRATEGIES)}", field=field)
-    ok: list[str] = []
-    for s in names:
-        try:
-            build_simulation(sc, strategy=s)
-        except ScenarioError as exc:
-            if exc.field != "[controller].strategy":
-                raise
-            if explicit:
-                raise InputError(f"strategy {s!r} cannot be used on this arm: {exc.detail}", source=sc.source, field=field) from None
-            if not quiet:
-                print(f"note: skipping {s}: {exc.detail}")
-            continue
-        ok.append(s)
-    if not ok:
-        raise InputError("no strategy left to run", field=field)
-    return ok
 
 
 # ---------------------------------------------------------------------------- rows
@@ -174,14 +119,12 @@ def _write_tables(out_dir: Path, rows: list[dict[str, Any]], title: str) -> tupl
     w.writerow(keys)
     for r in rows:
         w.writerow([csv_value(r[k]) for k in keys])
-    csv_path = out_dir / "summary.csv"
-    csv_path.write_text(buf.getvalue(), encoding="utf-8")
+    csv_path = atomic_write_text(out_dir / "summary.csv", buf.getvalue())
     heads = [h for _, h in COLUMNS]
     lines = [f"# {title}", "", "| " + " | ".join(heads) + " |", "|" + "|".join("---" for _ in heads) + "|"]
     for r in rows:
         lines.append("| " + " | ".join(_cell(r[k]) for k in keys) + " |")
-    md_path = out_dir / "summary.md"
-    md_path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    md_path = atomic_write_text(out_dir / "summary.md", "\n".join(lines) + "\n")
     return csv_path, md_path
 
 
@@ -209,12 +152,10 @@ def _plot(
     title: str,
 ) -> Path:
     """One PNG: ``panels`` = [(series key, y label, scale)], one line per strategy."""
-    import matplotlib
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(len(panels), 1, figsize=(9, 3.6 * len(panels)), sharex=True, squeeze=False)
+    fig = Figure(figsize=(9, 3.6 * len(panels)))
+    axes = fig.subplots(len(panels), 1, sharex=True, squeeze=False)
     for ax, (key, ylabel, scale) in zip(axes[:, 0], panels):
         for strat, s in series.items():
             ax.plot(s["t"], s[key] * scale, label=strat, lw=1.3)
@@ -228,8 +169,8 @@ def _plot(
     axes[0, 0].set_title(title)
     axes[0, 0].legend(fontsize=8, loc="best")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110)
     return path
 
 
@@ -249,7 +190,13 @@ def _write_plots(out_dir: Path, series: dict[str, dict[str, np.ndarray]], failur
 
 
 # ---------------------------------------------------------------------------- running
-def _run_one(payload: tuple[dict[str, Any], str, str, str | None, bool, str]) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+_Payload = tuple[dict[str, Any], str, str, str | None, bool, str]
+"""(scenario data, source, strategy, output folder or None, log, recording name)."""
+_Result = tuple[dict[str, Any], dict[str, np.ndarray]]
+"""(run summary, time series t / min_r / w / pos_err / ori_err)."""
+
+
+def _run_one(payload: _Payload) -> _Result:
     """Run one strategy (picklable entry point for worker processes)."""
     from ftcontrol.experiments.runner import run_scenario
 
@@ -296,32 +243,14 @@ def compare_strategies(
     if workers < 1:
         raise InputError(f"must be >= 1, got {workers}", field="--workers")
     names = resolve_strategies(scenario, strategies, quiet=not show)
+    build_simulation(scenario, strategy=names[0])  # the rest of the scenario is valid: nothing written otherwise
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     data = scenario.model_dump()
     payloads = {
         s: (data, scenario.source, s, str(out_dir / s), log, f"{scenario.display_name} [{s}]") for s in names
     }
-    results: dict[str, tuple[dict[str, Any], dict[str, np.ndarray]]] = {}
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-
-    with Progress(TextColumn("[bold]compare"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.description}"),
-                  TimeElapsedColumn(), transient=True, disable=not show) as bar:
-        tid = bar.add_task("", total=len(names))
-        if workers == 1 or len(names) == 1:
-            for s in names:
-                bar.update(tid, description=s)
-                results[s] = _run_one(payloads[s])
-                bar.advance(tid)
-        else:
-            ctx = multiprocessing.get_context("spawn")
-            with ProcessPoolExecutor(max_workers=min(workers, len(names)), mp_context=ctx) as pool:
-                futs = {pool.submit(_run_one, payloads[s]): s for s in names}
-                for fut in as_completed(futs):
-                    results[futs[fut]] = fut.result()
-                    bar.update(tid, description=futs[fut])
-                    bar.advance(tid)
-
+    results = _run_all(payloads, workers, show)
     rows = [summary_row(results[s][0]) for s in names]
     title = f"{scenario.display_name}: strategy comparison"
     _write_tables(out_dir, rows, title)
@@ -338,12 +267,27 @@ def compare_strategies(
     return rows
 
 
-def run_compare(args: argparse.Namespace) -> int:
-    """``ftcontrol compare`` (see :func:`compare_strategies`); returns the exit code."""
-    sc = load_scenario(args.scenario)
-    strategies = parse_strategies(args.strategies)
-    if args.workers < 1:
-        raise InputError(f"must be >= 1, got {args.workers}", field="--workers")
-    out = Path(args.out) if args.out else Path("runs") / f"compare-{sc.display_name}"
-    compare_strategies(sc, strategies, out, log=not args.no_log, workers=args.workers)
-    return 0
+def _run_all(payloads: dict[str, _Payload], workers: int, show: bool) -> dict[str, _Result]:
+    """Run every payload (in this process, or in ``workers`` spawned processes) under a
+    progress bar; results keyed by strategy."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    names = list(payloads)
+    results: dict[str, _Result] = {}
+    with Progress(TextColumn("[bold]compare"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.description}"),
+                  TimeElapsedColumn(), transient=True, disable=not show) as bar:
+        tid = bar.add_task("", total=len(names))
+        if workers == 1 or len(names) == 1:
+            for s in names:
+                bar.update(tid, description=s)
+                results[s] = _run_one(payloads[s])
+                bar.advance(tid)
+        else:
+            ctx = multiprocessing.get_context("spawn")
+            with ProcessPoolExecutor(max_workers=min(workers, len(names)), mp_context=ctx) as pool:
+                futs = {pool.submit(_run_one, payloads[s]): s for s in names}
+                for fut in as_completed(futs):
+                    results[futs[fut]] = fut.result()
+                    bar.update(tid, description=futs[fut])
+                    bar.advance(tid)
+    return results

@@ -33,7 +33,6 @@ paper's Section V. A point counts as singular with the same rule as
 
 from __future__ import annotations
 
-import argparse
 import math
 from collections.abc import Sequence
 from pathlib import Path
@@ -43,6 +42,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ftcontrol.core.measures import DEFAULT_RTOL
+from ftcontrol.io.atomic import atomic_path
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -149,12 +149,10 @@ def _optimal_lines(ax: Axes) -> None:
 
 
 def _contour_figure(grid: Planar3RGrid, Z: FloatArray, title: str, cbar_label: str, levels: Sequence[float], path: Path) -> Path:
-    import matplotlib
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(7.0, 6.0), dpi=120)
+    fig = Figure(figsize=(7.0, 6.0), dpi=120)
+    ax = fig.add_subplot()
     X, Y = np.meshgrid(grid.t2, grid.t3, indexing="ij")
     cf = ax.contourf(X, Y, Z, levels=list(levels), cmap="viridis", extend="neither")
     cs = ax.contour(X, Y, Z, levels=list(levels)[1:-1], colors="white", linewidths=0.5, alpha=0.7)
@@ -171,13 +169,13 @@ def _contour_figure(grid: Planar3RGrid, Z: FloatArray, title: str, cbar_label: s
     cb = fig.colorbar(cf, ax=ax, shrink=0.85)
     cb.set_label(cbar_label)
     fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp)
     return path
 
 
 def write_figures(out_dir: Path, resolution: int = 361) -> list[Path]:
-    """Write Fig. 3, Fig. 4 (PNG, matplotlib Agg) and the grid as a long-format CSV.
+    """Write Fig. 3, Fig. 4 (PNG, built on a :class:`matplotlib.figure.Figure`) and the grid as a long-format CSV.
 
     Files (``out_dir`` is created if needed):
 
@@ -215,20 +213,6 @@ def write_figures(out_dir: Path, resolution: int = 361) -> list[Path]:
     T2, T3 = np.meshgrid(grid.t2, grid.t3, indexing="ij")
     table = np.column_stack([T2.ravel(), T3.ravel(), grid.min_w.ravel(), grid.min_r.ravel()])
     csv = out / CSV_NAME
-    np.savetxt(csv, table, delimiter=",", header="t2,t3,min_w,min_r", comments="", fmt="%.10g")
+    with atomic_path(csv) as tmp:
+        np.savetxt(tmp, table, delimiter=",", header="t2,t3,min_w,min_r", comments="", fmt="%.10g")
     return [fig3, fig4, csv]
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m ftcontrol.experiments.figures OUT_DIR [--resolution R]``: write the figures."""
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0] if __doc__ else None)
-    ap.add_argument("out_dir", type=Path)
-    ap.add_argument("--resolution", type=int, default=361)
-    args = ap.parse_args(argv)
-    for p in write_figures(args.out_dir, args.resolution):
-        print(p)
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -1,0 +1,230 @@
+"""Campaign planning: the grid of cells and the validated :class:`CampaignPlan`.
+
+See :mod:`ftcontrol.experiments.campaign` for the grid, the cell ids and the time rule.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from ftcontrol.errors import InputError
+from ftcontrol.sim.scenario import Scenario, load_scenario
+
+__all__ = ["CampaignPlan", "Cell", "parse_times", "plan_cells", "resolve_campaign"]
+
+
+# ---------------------------------------------------------------------------- cells
+@dataclass(frozen=True, order=True)
+class Cell:
+    """One campaign run.
+
+    Attributes:
+        cell_id: stable id built from the coordinates (the sort key).
+        strategy: redundancy-resolution strategy.
+        joints: failed joints (empty: the no-failure cell); all lock at ``time``.
+        time: failure time (s), ``None`` for the no-failure cell.
+        seed: the scenario seed of this run (base seed + seed index).
+    """
+
+    cell_id: str
+    strategy: str
+    joints: tuple[str, ...]
+    time: float | None
+    seed: int
+
+    @staticmethod
+    def make(strategy: str, joints: Sequence[str], time_s: float | None, seed: int) -> Cell:
+        """A cell with its id computed from the coordinates."""
+        j = "+".join(joints) if joints else "none"
+        t = "none" if time_s is None else f"{time_s:.3f}"
+        return Cell(f"{strategy}|{j}|t={t}|s={seed}", strategy, tuple(joints), time_s, int(seed))
+
+    def failures(self) -> list[dict[str, Any]]:
+        """The ``failures`` override for the scenario."""
+        if self.time is None:
+            return []
+        return [{"joint": j, "time": float(self.time), "mode": "locked", "detection_delay": 0.0} for j in self.joints]
+
+
+def parse_times(text: str, duration: float, end_time: float, *, field: str = "--times") -> list[float]:
+    """Failure times from ``--times`` (see the module docstring).
+
+    Raises:
+        InputError: not a positive integer or a list of seconds in ``[0, end_time)``.
+    """
+    s = str(text).strip()
+    if not s:
+        raise InputError("empty; give N (e.g. 5) or seconds t1,t2,...", field=field)
+    if "," not in s and "." not in s:
+        try:
+            n = int(s)
+        except ValueError:
+            raise InputError(f"not an integer count or a list of seconds: {s!r}", field=field) from None
+        if n < 1:
+            raise InputError(f"the number of failure times must be >= 1, got {n} (empty grid)", field=field)
+        return [duration * (k + 0.5) / n for k in range(n)]
+    out: list[float] = []
+    for tok in s.split(","):
+        tok = tok.strip()
+        if not tok:
+            continue
+        try:
+            t = float(tok)
+        except ValueError:
+            raise InputError(f"not a number of seconds: {tok!r}", field=field) from None
+        if not (math.isfinite(t) and 0.0 <= t < end_time):
+            raise InputError(f"failure time {tok} s is outside the run [0, {end_time:g}) s", field=field)
+        out.append(t)
+    if not out:
+        raise InputError("no failure time given (empty grid)", field=field)
+    if len({f"{t:.3f}" for t in out}) != len(out):
+        raise InputError(f"repeated failure time (times are compared to the millisecond): {s}", field=field)
+    return out
+
+
+def plan_cells(
+    scenario: Scenario,
+    strategies: Sequence[str],
+    joints: Sequence[str],
+    times: Sequence[float],
+    failures: int,
+    seeds: int,
+    base_seed: int,
+) -> list[Cell]:
+    """The campaign grid, sorted by cell id (see the module docstring).
+
+    ``scenario`` is only used for its timing (failure times must lie in
+    ``[0, end_time)``); names are assumed validated (:func:`resolve_campaign`).
+
+    Raises:
+        InputError: an empty grid or a failure time outside the run.
+    """
+    if failures not in (1, 2):
+        raise InputError(f"must be 1 or 2, got {failures}", field="--failures")
+    if seeds < 1:
+        raise InputError(f"must be >= 1, got {seeds} (empty grid)", field="--seeds")
+    for t in times:
+        if not 0.0 <= t < scenario.end_time:
+            raise InputError(f"failure time {t} s is outside the run [0, {scenario.end_time:g}) s", field="--times")
+    sets = [tuple(c) for c in itertools.combinations(list(joints), failures)]
+    if not strategies or not sets or not times:
+        raise InputError(
+            f"empty grid: {len(strategies)} strategies x {len(sets)} failure sets x {len(times)} times", field="campaign"
+        )
+    cells: list[Cell] = []
+    for k in range(seeds):
+        seed = base_seed + k
+        for s in strategies:
+            cells.append(Cell.make(s, (), None, seed))
+            for js in sets:
+                for t in times:
+                    cells.append(Cell.make(s, js, float(t), seed))
+    ids = [c.cell_id for c in cells]
+    if len(set(ids)) != len(ids):
+        raise InputError("two cells have the same id (failure times closer than 1 ms)", field="--times")
+    return sorted(cells)
+
+
+# ---------------------------------------------------------------------------- planning
+@dataclass
+class CampaignPlan:
+    """A validated campaign: what to run and where.
+
+    Attributes:
+        scenario_path: absolute path of the scenario file.
+        scenario_sha256: hash of its bytes.
+        scenario: the loaded scenario.
+        arguments: the resolved arguments recorded in ``campaign.json``.
+        cells: the full grid (sorted by id).
+        joint_names: the arm's joints.
+        out_dir: output folder.
+    """
+
+    scenario_path: Path
+    scenario_sha256: str
+    scenario: Scenario
+    arguments: dict[str, Any]
+    cells: list[Cell]
+    joint_names: tuple[str, ...]
+    out_dir: Path
+
+
+def _parse_joints(joints: str | Sequence[str] | None, names: Sequence[str], failures: int) -> list[str]:
+    """The failed-joint list of ``--joints`` (``"all"``, a comma list or a sequence), checked
+    against the arm's joints."""
+    if isinstance(joints, str) or joints is None:
+        jtxt = "all" if joints is None else joints
+        jl = list(names) if jtxt.strip().lower() == "all" else [j.strip() for j in jtxt.split(",") if j.strip()]
+    else:
+        jl = list(joints)
+    if not jl:
+        raise InputError(f"empty joint list (empty grid); valid joints: {', '.join(names)}", field="--joints")
+    for j in jl:
+        if j not in names:
+            raise InputError(f"unknown joint {j!r}; valid joints: {', '.join(names)}", field="--joints")
+    if len(set(jl)) != len(jl):
+        raise InputError(f"a joint is listed twice: {','.join(jl)}", field="--joints")
+    if failures == 2 and len(jl) < 2:
+        raise InputError("--failures 2 needs at least two joints (empty grid)", field="--joints")
+    return jl
+
+
+def _check_failures(failures: int, n: int, m: int, source: str) -> None:
+    """``failures`` is 1 or 2, and the arm has that many degrees of redundancy for 2."""
+    if failures not in (1, 2):
+        raise InputError(f"must be 1 or 2, got {failures}", field="--failures")
+    if failures == 2 and n - m < 2:
+        raise InputError(
+            f"two simultaneous failures need two or more degrees of redundancy; this arm has {n - m} "
+            f"({n} joints, {m}-D task)", source=source, field="--failures",
+        )
+
+
+def resolve_campaign(
+    scenario_path: str | Path,
+    *,
+    strategies: str | Sequence[str] | None = "all",
+    joints: str | Sequence[str] | None = "all",
+    times: str | Sequence[float] = "5",
+    failures: int = 1,
+    seed: int = 0,
+    seeds: int = 1,
+    out_dir: str | Path | None = None,
+    quiet: bool = False,
+) -> CampaignPlan:
+    """Validate every input and build the plan; writes nothing.
+
+    Raises:
+        InputError: unknown strategy/joint (valid names listed), an empty grid,
+        ``failures=2`` on an arm with fewer than two degrees of redundancy, a strategy
+        named explicitly that the arm cannot use, a bad scenario.
+    """
+    from ftcontrol.experiments.strategy_choice import parse_strategies, select_strategies
+    from ftcontrol.sim.simulation import build_simulation
+
+    p = Path(scenario_path)
+    sc = load_scenario(p)
+    digest = hashlib.sha256(p.read_bytes()).hexdigest()
+    base = sc.with_overrides(failures=[])
+    strat_list = parse_strategies(strategies if isinstance(strategies, str) or strategies is None else ",".join(strategies))
+    kin = build_simulation(base).kinematics  # validates the scenario itself
+    names = tuple(kin.joint_names)
+    _check_failures(failures, kin.n, kin.m, str(p))
+    jl = _parse_joints(joints, names, failures)
+    tl = parse_times(times, sc.duration, sc.end_time) if isinstance(times, str) else [float(t) for t in times]
+    if seeds < 1:
+        raise InputError(f"must be >= 1, got {seeds} (empty grid)", field="--seeds")
+    strat_ok = select_strategies(strat_list, kin.n - kin.m, source=base.source, quiet=quiet)
+    cells = plan_cells(sc, strat_ok, jl, tl, failures, seeds, seed)
+    arguments = {
+        "strategies": strat_ok, "joints": jl, "times": [float(t) for t in tl], "failures": int(failures),
+        "seed": int(seed), "seeds": int(seeds),
+    }
+    out = Path(out_dir) if out_dir is not None else Path("runs") / f"campaign-{sc.display_name}"
+    return CampaignPlan(p.resolve(), digest, sc, arguments, cells, names, out)

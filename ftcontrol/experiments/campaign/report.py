@@ -1,0 +1,285 @@
+"""The campaign report: per-strategy statistics, the ranking, the paired comparisons of
+neighbours in the ranking, and ``report.md`` (:func:`write_report`)."""
+
+from __future__ import annotations
+
+import math
+import statistics
+from collections import defaultdict
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ftcontrol.experiments.campaign.heatmaps import cell_coordinates, write_heatmap
+from ftcontrol.experiments.campaign.store import flag, num, read_manifest, read_results
+from ftcontrol.io.atomic import atomic_write_text
+
+__all__ = ["REPORT_HEADINGS", "rank_strategies", "sign_test_p", "strategy_stats", "write_report"]
+
+Row = dict[str, str]
+
+
+# ---------------------------------------------------------------------------- statistics
+def sign_test_p(wins: int, losses: int) -> float:
+    """Two-sided exact sign test p-value for ``wins`` vs ``losses`` (ties dropped)."""
+    n = wins + losses
+    if n == 0:
+        return 1.0
+    k = min(wins, losses)
+    tail = sum(math.comb(n, i) for i in range(k + 1)) / 2.0**n
+    return min(1.0, 2.0 * tail)
+
+
+def _percentile(vals: Sequence[float], q: float) -> float:
+    v = [x for x in vals if math.isfinite(x)]
+    return float(np.percentile(v, q)) if v else math.nan
+
+
+@dataclass
+class StrategyStats:
+    """One row of the per-strategy table (see :data:`REPORT_HEADINGS`)."""
+
+    strategy: str
+    failure_cells: int
+    completion_rate: float
+    nominal_completion_rate: float
+    median_post_max_mm: float
+    p95_post_max_mm: float
+    median_r: float
+    worst_r: float
+    worst_w: float
+    median_min_r: float
+    joint_limit_steps: int
+    slack_solves: int
+    errors: int
+
+
+def strategy_stats(strategy: str, rows: list[dict[str, str]]) -> StrategyStats:
+    """The statistics of one strategy's rows."""
+    fr = [r for r in rows if r["failed_joints"]]
+    nf = [r for r in rows if not r["failed_joints"]]
+    post = [num(r["post_max_position"]) * 1e3 for r in fr]
+    rs = [x for x in (num(r["failed_joint_r_at_failure"]) for r in fr) if math.isfinite(x)]
+    ws = [x for x in (num(r["failed_joint_w_at_failure"]) for r in fr) if math.isfinite(x)]
+    mins = [x for x in (num(r.get("min_r_at_failure", "")) for r in fr) if math.isfinite(x)]
+    return StrategyStats(
+        strategy=strategy,
+        failure_cells=len(fr),
+        completion_rate=sum(flag(r["task_completed"]) for r in fr) / len(fr) if fr else math.nan,
+        nominal_completion_rate=sum(flag(r["task_completed"]) for r in nf) / len(nf) if nf else math.nan,
+        median_post_max_mm=_percentile(post, 50),
+        p95_post_max_mm=_percentile(post, 95),
+        median_r=_percentile(rs, 50),
+        worst_r=min(rs) if rs else math.nan,
+        worst_w=min(ws) if ws else math.nan,
+        median_min_r=_percentile(mins, 50),
+        joint_limit_steps=int(sum(num(r["joint_limit_steps"]) for r in rows if r["joint_limit_steps"])),
+        slack_solves=int(sum(num(r["slack_solves"]) for r in rows if r["slack_solves"])),
+        errors=sum(1 for r in rows if r.get("error")),
+    )
+
+
+def _run_key(r: dict[str, str]) -> tuple[int, float]:
+    """Sort key of a run: completed first, then smaller post-failure max error (inf if missing)."""
+    e = num(r["post_max_position"])
+    return (0 if flag(r["task_completed"]) else 1, e if math.isfinite(e) else math.inf)
+
+# ---------------------------------------------------------------------------- pairs
+def _by_cell(rows: Sequence[Row]) -> dict[tuple[str, str], list[Row]]:
+    """A strategy's failure rows grouped by (failed joints, failure time)."""
+    out: dict[tuple[str, str], list[Row]] = defaultdict(list)
+    for r in rows:
+        if r["failed_joints"]:
+            out[cell_coordinates(r)].append(r)
+    return out
+
+
+def _paired_counts(ca: dict[tuple[str, str], list[Row]], cb: dict[tuple[str, str], list[Row]],
+                   common: Sequence[tuple[str, str]]) -> tuple[int, int, int]:
+    """(wins, losses, ties) of A over B, cell by cell (on each cell's seed-mean run key)."""
+    wins = losses = ties = 0
+    for c in common:
+        ka = (statistics.fmean(_run_key(r)[0] for r in ca[c]), statistics.fmean(_run_key(r)[1] for r in ca[c]))
+        kb = (statistics.fmean(_run_key(r)[0] for r in cb[c]), statistics.fmean(_run_key(r)[1] for r in cb[c]))
+        if ka[0] != kb[0]:
+            wins, losses = (wins + 1, losses) if ka[0] < kb[0] else (wins, losses + 1)
+        elif abs(ka[1] - kb[1]) <= 1e-9 or not (math.isfinite(ka[1]) and math.isfinite(kb[1])):
+            ties += 1
+        elif ka[1] < kb[1]:
+            wins += 1
+        else:
+            losses += 1
+    return wins, losses, ties
+
+
+def _seed_spread(ca: dict[tuple[str, str], list[Row]], cb: dict[tuple[str, str], list[Row]],
+                 common: Sequence[tuple[str, str]]) -> tuple[str, str, float, float]:
+    """(metric, unit, mean A - B difference, its standard error from the seed-to-seed spread)
+    on the completion rate if it differs, else on the post-failure max error."""
+    comp_a = [statistics.fmean(1.0 - _run_key(r)[0] for r in ca[c]) for c in common]
+    comp_b = [statistics.fmean(1.0 - _run_key(r)[0] for r in cb[c]) for c in common]
+    fa: Callable[[Row], float]
+    if statistics.fmean(comp_a) != statistics.fmean(comp_b):
+        metric, fa, unit = "completion rate", (lambda r: 1.0 - _run_key(r)[0]), ""
+    else:
+        metric, fa, unit = "post-failure max error", (lambda r: num(r["post_max_position"]) * 1e3), " mm"
+    diffs, var = [], 0.0
+    for c in common:
+        xa = [fa(r) for r in ca[c]]
+        xb = [fa(r) for r in cb[c]]
+        diffs.append(statistics.fmean(xa) - statistics.fmean(xb))
+        va = statistics.variance(xa) / len(xa) if len(xa) > 1 else 0.0
+        vb = statistics.variance(xb) / len(xb) if len(xb) > 1 else 0.0
+        var += va + vb
+    return metric, unit, statistics.fmean(diffs), math.sqrt(var) / len(common)
+
+
+def _compare_pair(a: str, b: str, by: dict[str, list[Row]], seeds: int) -> str:
+    """One sentence: is ``a``'s advantage over ``b`` larger than the run-to-run spread?"""
+    ca, cb = _by_cell(by[a]), _by_cell(by[b])
+    common = sorted(set(ca) & set(cb))
+    if not common:
+        return f"**{a}** vs **{b}**: no common failure cells to compare."
+    wins, losses, ties = _paired_counts(ca, cb, common)
+    p = sign_test_p(wins, losses)
+    paired = (f"{a} beats {b} in {wins} of {len(common)} failure cells ({losses} losses, {ties} ties; "
+              f"better = completed, then smaller post-failure max error); sign test p = {p:.3g}")
+    if seeds <= 1:
+        verdict = "exceeds" if p < 0.05 else "does **not** exceed"
+        return f"**{a}** vs **{b}**: {paired} -> the difference {verdict} the run-to-run spread (one seed, so judged by the paired sign test: significant if p < 0.05)."
+    metric, unit, d, se = _seed_spread(ca, cb, common)
+    exceeds = abs(d) > 2 * se
+    verdict = "exceeds" if exceeds else "does **not** exceed"
+    return (f"**{a}** vs **{b}**: mean {metric} difference {d:+.4g}{unit} (A - B) over {len(common)} cells x {seeds} seeds, "
+            f"2 SE of the seed-to-seed spread = {2 * se:.3g}{unit} -> the difference {verdict} the run-to-run spread; "
+            f"{paired}.")
+
+
+# ---------------------------------------------------------------------------- report
+def _fmt(x: float, digits: int = 3) -> str:
+    return "-" if x is None or not math.isfinite(x) else f"{x:.{digits}g}" if abs(x) < 1e-3 else f"{x:.{digits}f}"
+
+
+
+
+REPORT_HEADINGS: tuple[str, ...] = (
+    "rank", "strategy", "failure cells", "completed after failure", "completed, no failure", "median post max err (mm)",
+    "p95 post max err (mm)", "median r_i at failure", "worst r_i at failure", "worst w_i at failure",
+    "median min r at failure", "joint-limit steps", "slack solves",
+)
+
+
+def rank_strategies(stats: dict[str, StrategyStats]) -> list[str]:
+    """Strategies by completion rate after a failure (higher first), then median
+    post-failure max position error (smaller first); missing values rank last."""
+
+    def rank_key(s: str) -> tuple[float, float]:
+        st = stats[s]
+        cr = st.completion_rate if math.isfinite(st.completion_rate) else -1.0
+        me = st.median_post_max_mm if math.isfinite(st.median_post_max_mm) else math.inf
+        return (-cr, me)
+
+    return sorted(stats, key=rank_key)
+
+
+def _table_row(rank: int, st: StrategyStats) -> list[str]:
+    """One row of the per-strategy table, formatted (columns :data:`REPORT_HEADINGS`)."""
+    return [
+        str(rank), st.strategy, str(st.failure_cells),
+        f"{100 * st.completion_rate:.1f}%" if math.isfinite(st.completion_rate) else "-",
+        f"{100 * st.nominal_completion_rate:.0f}%" if math.isfinite(st.nominal_completion_rate) else "-",
+        _fmt(st.median_post_max_mm), _fmt(st.p95_post_max_mm), _fmt(st.median_r, 4), _fmt(st.worst_r, 4),
+        _fmt(st.worst_w, 4), _fmt(st.median_min_r, 4), str(st.joint_limit_steps), str(st.slack_solves),
+    ]
+
+
+def _header_lines(man: dict[str, Any], finished: int) -> list[str]:
+    """The title and the campaign's settings."""
+    args = man["arguments"]
+    expected = man.get("cells")
+    return [
+        f"# Failure-injection campaign: {man.get('scenario_name', '')}",
+        "",
+        f"- scenario: `{man['scenario']}` (sha256 `{man['scenario_sha256'][:12]}...`)",
+        f"- strategies: {', '.join(args['strategies'])}",
+        f"- failed joints: {', '.join(args['joints'])}; {args['failures']} failure(s) per cell"
+        + (" (both lock at the same time)" if args["failures"] == 2 else ""),
+        f"- failure times (s): {', '.join(f'{t:.3f}' for t in args['times'])}",
+        f"- seeds: {args['seeds']} (base seed {args['seed']})",
+        f"- cells: {finished} of {expected} finished" + ("" if finished == expected else " (**incomplete campaign**)"),
+        "",
+    ]
+
+
+def _table_lines(table_rows: list[list[str]], ranking: list[str]) -> list[str]:
+    """The per-strategy table and the ranking sentence."""
+    return [
+        "## Per strategy",
+        "",
+        "Completion and errors over the cells with a failure; 'completed, no failure' is the "
+        "no-failure cell(s); median / worst r_i and worst w_i: over failure cells, the failed joint's "
+        "relative / reduced manipulability just before it locked; median min r at failure: the "
+        "worst case over all working joints at that moment (what the maximin strategies raise); "
+        "joint-limit steps and slack solves: totals over all cells.",
+        "",
+        "| " + " | ".join(REPORT_HEADINGS) + " |",
+        "|" + "|".join("---" for _ in REPORT_HEADINGS) + "|",
+        *["| " + " | ".join(r) + " |" for r in table_rows],
+        "",
+        "## Ranking",
+        "",
+        "By completion rate after a failure, then median post-failure max position error: "
+        + " > ".join(f"**{s}**" for s in ranking) + ".",
+        "",
+    ]
+
+
+def _print_table(title: str, table_rows: list[list[str]]) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    con = Console()
+    if not con.is_terminal:
+        con = Console(width=200)
+    tab = Table(title=title)
+    for h in REPORT_HEADINGS:
+        tab.add_column(h, justify="left" if h == "strategy" else "right")
+    for tr in table_rows:
+        tab.add_row(*tr)
+    con.print(tab)
+
+
+def write_report(out_dir: str | Path, *, show: bool = False) -> Path:
+    """(Re)write ``report.md`` and ``heatmap_<strategy>.png`` from ``results.csv`` and
+    ``campaign.json`` in ``out_dir``; print the per-strategy table if ``show``.
+
+    Returns:
+        ``report.md``'s path.
+    """
+    out = Path(out_dir)
+    man = read_manifest(out)
+    args = man["arguments"]
+    rows = sorted(read_results(out / "results.csv"), key=lambda r: r["cell_id"])
+    by: dict[str, list[Row]] = defaultdict(list)
+    for r in rows:
+        by[r["strategy"]].append(r)
+    strategies = [s for s in args["strategies"] if s in by]
+    stats = {s: strategy_stats(s, by[s]) for s in strategies}
+    ranking = rank_strategies(stats)
+    table_rows = [_table_row(i, stats[s]) for i, s in enumerate(ranking, 1)]
+    joints_order = list(man.get("joints_of_arm", args["joints"]))
+    heat = [write_heatmap(out / f"heatmap_{s}.png", s, by[s], joints_order, args["times"]) for s in strategies]
+    lines = _header_lines(man, len(rows)) + _table_lines(table_rows, ranking)
+    lines += ["- " + _compare_pair(a, b, by, int(args["seeds"])) for a, b in zip(ranking, ranking[1:])]
+    errs = [r for r in rows if r.get("error")]
+    if errs:
+        lines += ["", "## Cells that raised", ""] + [f"- `{r['cell_id']}`: {r['error']}" for r in errs]
+    lines += ["", "## Heat maps", ""] + [f"![{p.stem}]({p.name})" for p in heat]
+    report = atomic_write_text(out / "report.md", "\n".join(lines) + "\n")
+    if show:
+        _print_table(f"campaign {man.get('scenario_name', '')}: {len(rows)} cells", table_rows)
+        print(f"wrote {report} and {len(heat)} heat map(s) in {out}")
+    return report

@@ -19,36 +19,34 @@ at 100 Hz of a 7-DOF arm takes a small fraction of a second. Each call uses its 
 :class:`rerun.RecordingStream` (never the global one), so several recordings can be written
 from one process or from worker processes.
 
-The entity paths are listed in :data:`ENTITY_PATHS`. :func:`read_series`,
-:func:`read_text_log` and :func:`read_text_log_entries` read a written file back with the
-Rerun SDK's chunk reader (:class:`rerun.chunk.RrdReader`).
+The entity paths are listed in :data:`ENTITY_PATHS`; the layout is
+:func:`ftcontrol.io.blueprint.make_blueprint`. :func:`read_series`, :func:`read_text_log`
+and :func:`read_text_log_entries` (from :mod:`ftcontrol.io.rerun_read`, re-exported here)
+read a written file back with the Rerun SDK's chunk reader.
 """
-
 from __future__ import annotations
 
 import math
 import shutil
 import subprocess
 import sys
-import warnings
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import mujoco
 import numpy as np
 import rerun as rr
-import rerun.blueprint as rrb
 from numpy.typing import NDArray
-from rerun.chunk import RrdReader
-from rerun_loader_mjcf import MJCFLogger
 
 from ftcontrol.core.kinematics import ArmKinematics
+from ftcontrol.io.blueprint import TIMELINE, make_blueprint, time_column
+from ftcontrol.io.rerun_arm import ARM_ROOT, Replay, replay_kinematics, send_geometry
+from ftcontrol.io.rerun_read import TextLogEntry, read_series, read_text_log, read_text_log_entries
 from ftcontrol.sim.trace import RunTrace
 
 __all__ = [
     "APPLICATION_ID",
     "ENTITY_PATHS",
+    "INCOMPLETE_MESSAGE",
     "TIMELINE",
     "TextLogEntry",
     "make_blueprint",
@@ -64,11 +62,6 @@ FloatArray = NDArray[np.float64]
 APPLICATION_ID = "ftcontrol"
 """Rerun application id of every recording written here."""
 
-TIMELINE = "sim_time"
-"""Name of the (duration) timeline holding simulated time in seconds."""
-
-ARM_ROOT = "world/arm"
-"""Entity root under which :mod:`rerun_loader_mjcf` logs the model."""
 
 ENTITY_PATHS: dict[str, str] = {
     "world": "3D space of the scene, world frame of the MuJoCo model (right-handed, Z up, metres); static view coordinates.",
@@ -141,99 +134,6 @@ def _joint_color(i: int) -> tuple[int, int, int]:
     return _PALETTE[i % len(_PALETTE)]
 
 
-class _ArmGeometryLogger(MJCFLogger):
-    """:class:`rerun_loader_mjcf.MJCFLogger` that logs only the geometry.
-
-    Body poses are sent column-wise by :func:`write_recording`, so the single initial pose
-    that ``log_model`` would log is skipped; planes without a texture (which the loader
-    skips with a warning) are drawn as a flat quad in the geom's colour; geom types the
-    loader cannot draw (height fields, SDFs) are left out with a warning instead of failing.
-    """
-
-    def log_data(self, data: mujoco.MjData, recording: rr.RecordingStream | None = None) -> None:
-        """Do nothing: body transforms are sent in bulk by :func:`write_recording`."""
-
-    def _log_primitive_geom(
-        self,
-        entity_path: str,
-        geom: Any,
-        rgba: Any,
-        recording: rr.RecordingStream | None,
-    ) -> None:
-        try:
-            super()._log_primitive_geom(entity_path, geom, rgba, recording)
-        except NotImplementedError as exc:  # e.g. height fields: leave the geom out
-            warnings.warn(f"recording: geom not drawn: {exc}", stacklevel=2)
-
-    def _log_plane_geom(
-        self,
-        entity_path: str,
-        geom: Any,
-        mat_id: int,
-        tex_id: int,
-        recording: rr.RecordingStream,
-    ) -> None:
-        if tex_id != -1:
-            super()._log_plane_geom(entity_path, geom, mat_id, tex_id, recording)
-            return
-        extent = max(float(self.model.stat.extent), 1.0)
-        hx = float(geom.size[0]) if geom.size[0] > 0 else extent
-        hy = float(geom.size[1]) if geom.size[1] > 0 else extent
-        rgba = self.model.mat_rgba[mat_id] if mat_id != -1 else geom.rgba
-        color = (np.asarray(rgba, dtype=np.float64) * 255).astype(np.uint8)
-        rr.log(
-            entity_path,
-            rr.Mesh3D(
-                vertex_positions=[[-hx, -hy, 0.0], [hx, -hy, 0.0], [hx, hy, 0.0], [-hx, hy, 0.0]],
-                triangle_indices=[[0, 1, 2], [0, 2, 3]],
-                vertex_normals=[[0.0, 0.0, 1.0]] * 4,
-                vertex_colors=np.tile(color, (4, 1)),
-            ),
-            static=True,
-            recording=recording,
-        )
-
-
-@dataclass(frozen=True)
-class _Replay:
-    """Body poses and arm joint anchors at the rows of a run where ``q`` is finite."""
-
-    rows: NDArray[np.int64]  # indices into record.t
-    xpos: FloatArray  # (k, nbody, 3)
-    xquat_xyzw: FloatArray  # (k, nbody, 4)
-    xanchor: FloatArray  # (k, n, 3)
-
-
-def _replay_kinematics(model: mujoco.MjModel, kinematics: ArmKinematics, q: FloatArray) -> _Replay:
-    """Forward kinematics of every finite row of ``q`` (other coordinates at ``qpos0``)."""
-    rows = np.flatnonzero(np.all(np.isfinite(q), axis=1)).astype(np.int64)
-    k, nbody, n = rows.size, model.nbody, kinematics.n
-    xpos = np.empty((k, nbody, 3))
-    xquat = np.empty((k, nbody, 4))
-    xanchor = np.empty((k, n, 3))
-    data = mujoco.MjData(model)
-    data.qpos[:] = model.qpos0
-    qpos_ids = kinematics.qpos_ids
-    joint_ids = kinematics.joint_ids
-    for out, row in enumerate(rows):
-        data.qpos[qpos_ids] = q[row]
-        mujoco.mj_kinematics(model, data)
-        xpos[out] = data.xpos
-        xquat[out] = data.xquat
-        xanchor[out] = data.xanchor[joint_ids]
-    return _Replay(rows, xpos, xquat[:, :, [1, 2, 3, 0]], xanchor)
-
-
-def _time_column(times: FloatArray) -> rr.TimeColumn:
-    return rr.TimeColumn(TIMELINE, duration=np.asarray(times, dtype=np.float64))
-
-
-def _body_name(model: mujoco.MjModel, body_id: int) -> str:
-    # Same naming as rerun_loader_mjcf (name, else body_<id>).
-    name = model.body(body_id).name
-    return name if name else f"body_{body_id}"
-
-
 def _send_scalars(
     rec: rr.RecordingStream,
     entity: str,
@@ -257,45 +157,8 @@ def _send_scalars(
     )
     rec.send_columns(
         entity,
-        indexes=[_time_column(times)],
+        indexes=[time_column(times)],
         columns=rr.Scalars.columns(scalars=np.asarray(values, dtype=np.float64)),
-    )
-
-
-def make_blueprint(*, has_orientation: bool = True) -> rrb.Blueprint:
-    """The layout a recording opens on: the 3D view of ``world`` beside the plots.
-
-    Right column, top to bottom: ``r_i`` per joint, ``w`` and ``min r``, the tracking errors
-    (and the slack flag in a tab), the joint angles, and the event log. The time panel is on
-    the ``sim_time`` timeline.
-
-    Args:
-        has_orientation: include ``tracking/orientation_error`` in the tracking view.
-    """
-    tracking_contents = ["/tracking/position_error"]
-    if has_orientation:
-        tracking_contents.append("/tracking/orientation_error")
-    plots = rrb.Vertical(
-        rrb.TimeSeriesView(origin="/measures/r", name="relative manipulability r_i"),
-        rrb.TimeSeriesView(origin="/measures", contents=["/measures/w", "/measures/min_r"], name="w and min r"),
-        rrb.Tabs(
-            rrb.TimeSeriesView(origin="/tracking", contents=tracking_contents, name="tracking error"),
-            rrb.TimeSeriesView(origin="/controller", name="QP slack (infeasible)"),
-        ),
-        rrb.TimeSeriesView(origin="/joints/q", name="joint angles q (rad)"),
-        rrb.TextLogView(origin="/events", name="events"),
-        row_shares=[2, 2, 2, 2, 1.5],
-    )
-    return rrb.Blueprint(
-        rrb.Horizontal(
-            rrb.Spatial3DView(origin="/world", name="arm"),
-            plots,
-            column_shares=[3, 2],
-        ),
-        rrb.BlueprintPanel(state="collapsed"),
-        rrb.SelectionPanel(state="collapsed"),
-        rrb.TimePanel(timeline=TIMELINE),
-        collapse_panels=False,
     )
 
 
@@ -308,7 +171,6 @@ def _rerun_executable() -> str:
     if found is None:
         raise FileNotFoundError("the rerun viewer executable was not found (install rerun-sdk)")
     return found
-
 
 def write_recording(
     path: Path,
@@ -355,182 +217,182 @@ def write_recording(
     if tuple(kinematics.joint_names) != names:
         raise ValueError(f"record joints {names} do not match the arm's joints {kinematics.joint_names}")
     t0 = float(t[0]) if T else 0.0
-
     rec = rr.RecordingStream(APPLICATION_ID)
     rec.set_log_tick_enabled(False)
     rec.set_log_time_enabled(False)
     rec.save(path)
     try:
-        rec.send_recording_name(recording_name)
-        rec.send_property(
-            "ftcontrol",
-            rr.AnyValues(
-                model_path=str(model_path),
-                site=kinematics.site_name,
-                task=str(kinematics.task),
-                joints=",".join(names),
-                control_steps=T,
-                complete=bool(complete),
-            ),
-        )
-        rec.send_blueprint(
-            make_blueprint(has_orientation=bool(np.any(np.isfinite(record.ori_err)))),
-            make_active=True,
-            make_default=True,
-        )
-        rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-
+        _send_header(rec, record, kinematics, model_path, recording_name, complete)
         reach = float(kinematics.reach)
         marker_radius = max(0.01, 0.012 * reach)
         failure_radius = max(0.08, 0.035 * reach)
-
-        # ---- geometry and body poses
-        replay = _replay_kinematics(model, kinematics, np.asarray(record.q, dtype=np.float64))
+        replay = replay_kinematics(model, kinematics, np.asarray(record.q, dtype=np.float64))
         if geometry:
-            logger = _ArmGeometryLogger(model, entity_path_prefix=ARM_ROOT)
-            # The loader logs primitive geoms (capsules, spheres, cylinders) as temporal
-            # data at the current time: put them at the start of the run.
-            rec.set_time(TIMELINE, duration=min(t0, 0.0))
-            logger.log_model(recording=rec)
-            rec.reset_time()
-            body_times = t[replay.rows]
-            for b in range(model.nbody):
-                entity = logger.paths.body_path(_body_name(model, b))
-                pos, quat = replay.xpos[:, b], replay.xquat_xyzw[:, b]
-                if pos.shape[0] == 0:
-                    continue
-                moves = not (np.allclose(pos, pos[0], atol=1e-12) and np.allclose(quat, quat[0], atol=1e-12))
-                if moves:
-                    rec.send_columns(
-                        entity,
-                        indexes=[_time_column(body_times)],
-                        columns=rr.Transform3D.columns(translation=pos, quaternion=quat),
-                    )
-                else:
-                    rec.log(entity, rr.Transform3D(translation=pos[0], quaternion=quat[0]), static=True)
-
-        # ---- paths and points
-        target_pos = np.asarray(record.target_pos, dtype=np.float64)
-        path_pts = target_pos if target_path_points is None else np.asarray(target_path_points, dtype=np.float64)
-        path_pts = path_pts.reshape(-1, 3)
-        path_pts = path_pts[np.all(np.isfinite(path_pts), axis=1)]
-        if path_pts.shape[0] >= 2:
-            rec.log(
-                "world/target_path",
-                rr.LineStrips3D([path_pts], colors=[_TARGET_PATH_COLOR], radii=rr.Radius.ui_points(1.5)),
-                static=True,
-            )
-        elif path_pts.shape[0] == 1:
-            rec.log(
-                "world/target_path", rr.Points3D(path_pts, colors=[_TARGET_PATH_COLOR], radii=marker_radius), static=True
-            )
-
-        ee = np.asarray(record.ee_pos, dtype=np.float64)
-        ee_rows = np.flatnonzero(np.all(np.isfinite(ee), axis=1))
-        if ee_rows.size:
-            rec.log("world/ee", rr.Points3D.from_fields(colors=[_EE_COLOR], radii=marker_radius), static=True)
-            rec.send_columns(
-                "world/ee", indexes=[_time_column(t[ee_rows])], columns=rr.Points3D.columns(positions=ee[ee_rows])
-            )
-            _send_trace(rec, t[ee_rows], ee[ee_rows])
-        tg_rows = np.flatnonzero(np.all(np.isfinite(target_pos), axis=1))
-        if tg_rows.size:
-            rec.log(
-                "world/target", rr.Points3D.from_fields(colors=[_TARGET_COLOR], radii=marker_radius * 0.8), static=True
-            )
-            rec.send_columns(
-                "world/target",
-                indexes=[_time_column(t[tg_rows])],
-                columns=rr.Points3D.columns(positions=target_pos[tg_rows]),
-            )
-
-        # ---- failures: markers on the arm and text logs
-        ev_times: list[float] = []
-        ev_texts: list[str] = []
-        ev_levels: list[str] = []
-        for ev in record.failures:
-            r_txt = f"{ev.r_at_failure:.2f}" if math.isfinite(ev.r_at_failure) else "n/a"
-            ev_times.append(float(ev.time))
-            ev_texts.append(
-                f"joint {ev.joint} {ev.mode} at t={ev.time:.2f} s, angle {ev.locked_angle:.2f} rad, "
-                f"r={r_txt} before failure"
-            )
-            ev_levels.append("WARN")
-            if not math.isclose(ev.detected_time, ev.time, rel_tol=0.0, abs_tol=1e-9):
-                ev_times.append(float(ev.detected_time))
-                ev_texts.append(
-                    f"controller detected the failure of joint {ev.joint} at t={ev.detected_time:.2f} s "
-                    f"(delay {ev.detected_time - ev.time:.3f} s)"
-                )
-                ev_levels.append("WARN")
-            sel = replay.rows[t[replay.rows] >= ev.time - 1e-9]
-            if 0 <= ev.index < n and sel.size:
-                anchor = replay.xanchor[np.searchsorted(replay.rows, sel), ev.index]
-                entity = f"world/failures/{ev.joint}"
-                rec.log(
-                    entity,
-                    rr.Points3D.from_fields(
-                        colors=[_FAILURE_COLOR],
-                        radii=failure_radius,
-                        labels=[f"{ev.joint} {ev.mode}"],
-                        show_labels=True,
-                    ),
-                    static=True,
-                )
-                rec.send_columns(entity, indexes=[_time_column(t[sel])], columns=rr.Points3D.columns(positions=anchor))
-        if not complete:
-            ev_times.append(float(t[-1]) if T else 0.0)
-            ev_texts.append(INCOMPLETE_MESSAGE)
-            ev_levels.append("ERROR")
-        if ev_times:
-            order = np.argsort(np.asarray(ev_times), kind="stable")
-            rec.send_columns(
-                "events",
-                indexes=[_time_column(np.asarray(ev_times)[order])],
-                columns=rr.TextLog.columns(
-                    text=[ev_texts[i] for i in order], level=[ev_levels[i] for i in order]
-                ),
-            )
-
-        # ---- time series
-        if T:
-            q = np.asarray(record.q, dtype=np.float64)
-            r = np.asarray(record.r, dtype=np.float64)
-            for i, name in enumerate(names):
-                _send_scalars(rec, f"joints/q/{name}", t, q[:, i], name=name, color=_joint_color(i))
-                _send_scalars(rec, f"measures/r/{name}", t, r[:, i], name=f"r {name}", color=_joint_color(i))
-            _send_scalars(rec, "measures/w", t, np.asarray(record.w, dtype=np.float64), name="w", color=(31, 119, 180))
-            _send_scalars(
-                rec, "measures/min_r", t, np.asarray(record.min_r, dtype=np.float64), name="min r", color=(214, 39, 40)
-            )
-            _send_scalars(
-                rec,
-                "tracking/position_error",
-                t,
-                np.asarray(record.pos_err, dtype=np.float64),
-                name="position error (m)",
-                color=(44, 160, 44),
-            )
-            ori = np.asarray(record.ori_err, dtype=np.float64)
-            if np.any(np.isfinite(ori)):
-                _send_scalars(
-                    rec, "tracking/orientation_error", t, ori, name="orientation error (rad)", color=(148, 103, 189)
-                )
-            _send_scalars(
-                rec,
-                "controller/slack",
-                t,
-                np.asarray(record.slack, dtype=np.float64),
-                name="slack (task relaxed)",
-                color=(255, 127, 14),
-                step=True,
-            )
+            send_geometry(rec, model, replay, t, t0)
+        _send_paths_and_points(rec, record, t, target_path_points, marker_radius)
+        _send_failures(rec, record, replay, t, failure_radius, complete)
+        _send_series(rec, record, t, names)
         rec.flush()
     finally:
         rec.disconnect()
     if spawn:
         spawn_viewer(path)
     return path
+
+
+def _send_header(
+    rec: rr.RecordingStream, record: RunTrace, kinematics: ArmKinematics, model_path: Path, recording_name: str,
+    complete: bool,
+) -> None:
+    """Recording name, the ``ftcontrol`` properties, the blueprint and the world's axes."""
+    names = tuple(record.joint_names)
+    T = np.asarray(record.t).size
+    rec.send_recording_name(recording_name)
+    rec.send_property(
+        "ftcontrol",
+        rr.AnyValues(
+            model_path=str(model_path),
+            site=kinematics.site_name,
+            task=str(kinematics.task),
+            joints=",".join(names),
+            control_steps=T,
+            complete=bool(complete),
+        ),
+    )
+    rec.send_blueprint(
+        make_blueprint(has_orientation=bool(np.any(np.isfinite(record.ori_err)))),
+        make_active=True,
+        make_default=True,
+    )
+    rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+
+def _send_paths_and_points(
+    rec: rr.RecordingStream, record: RunTrace, t: FloatArray, target_path_points: np.ndarray | None, marker_radius: float
+) -> None:
+    """The static target path, the end-effector and target points over time, and the trace."""
+    target_pos = np.asarray(record.target_pos, dtype=np.float64)
+    path_pts = target_pos if target_path_points is None else np.asarray(target_path_points, dtype=np.float64)
+    path_pts = path_pts.reshape(-1, 3)
+    path_pts = path_pts[np.all(np.isfinite(path_pts), axis=1)]
+    if path_pts.shape[0] >= 2:
+        rec.log(
+            "world/target_path",
+            rr.LineStrips3D([path_pts], colors=[_TARGET_PATH_COLOR], radii=rr.Radius.ui_points(1.5)),
+            static=True,
+        )
+    elif path_pts.shape[0] == 1:
+        rec.log(
+            "world/target_path", rr.Points3D(path_pts, colors=[_TARGET_PATH_COLOR], radii=marker_radius), static=True
+        )
+
+    ee = np.asarray(record.ee_pos, dtype=np.float64)
+    ee_rows = np.flatnonzero(np.all(np.isfinite(ee), axis=1))
+    if ee_rows.size:
+        rec.log("world/ee", rr.Points3D.from_fields(colors=[_EE_COLOR], radii=marker_radius), static=True)
+        rec.send_columns(
+            "world/ee", indexes=[time_column(t[ee_rows])], columns=rr.Points3D.columns(positions=ee[ee_rows])
+        )
+        _send_trace(rec, t[ee_rows], ee[ee_rows])
+    tg_rows = np.flatnonzero(np.all(np.isfinite(target_pos), axis=1))
+    if tg_rows.size:
+        rec.log(
+            "world/target", rr.Points3D.from_fields(colors=[_TARGET_COLOR], radii=marker_radius * 0.8), static=True
+        )
+        rec.send_columns(
+            "world/target",
+            indexes=[time_column(t[tg_rows])],
+            columns=rr.Points3D.columns(positions=target_pos[tg_rows]),
+        )
+
+
+def _send_failures(
+    rec: rr.RecordingStream, record: RunTrace, replay: Replay, t: FloatArray, failure_radius: float, complete: bool
+) -> None:
+    """A marker on each failed joint from its failure on, and the event log."""
+    n, T = len(record.joint_names), t.size
+    ev_times: list[float] = []
+    ev_texts: list[str] = []
+    ev_levels: list[str] = []
+    for ev in record.failures:
+        r_txt = f"{ev.r_at_failure:.2f}" if math.isfinite(ev.r_at_failure) else "n/a"
+        ev_times.append(float(ev.time))
+        ev_texts.append(
+            f"joint {ev.joint} {ev.mode} at t={ev.time:.2f} s, angle {ev.locked_angle:.2f} rad, "
+            f"r={r_txt} before failure"
+        )
+        ev_levels.append("WARN")
+        if not math.isclose(ev.detected_time, ev.time, rel_tol=0.0, abs_tol=1e-9):
+            ev_times.append(float(ev.detected_time))
+            ev_texts.append(
+                f"controller detected the failure of joint {ev.joint} at t={ev.detected_time:.2f} s "
+                f"(delay {ev.detected_time - ev.time:.3f} s)"
+            )
+            ev_levels.append("WARN")
+        sel = replay.rows[t[replay.rows] >= ev.time - 1e-9]
+        if 0 <= ev.index < n and sel.size:
+            anchor = replay.xanchor[np.searchsorted(replay.rows, sel), ev.index]
+            entity = f"world/failures/{ev.joint}"
+            rec.log(
+                entity,
+                rr.Points3D.from_fields(
+                    colors=[_FAILURE_COLOR],
+                    radii=failure_radius,
+                    labels=[f"{ev.joint} {ev.mode}"],
+                    show_labels=True,
+                ),
+                static=True,
+            )
+            rec.send_columns(entity, indexes=[time_column(t[sel])], columns=rr.Points3D.columns(positions=anchor))
+    if not complete:
+        ev_times.append(float(t[-1]) if T else 0.0)
+        ev_texts.append(INCOMPLETE_MESSAGE)
+        ev_levels.append("ERROR")
+    if ev_times:
+        order = np.argsort(np.asarray(ev_times), kind="stable")
+        rec.send_columns(
+            "events",
+            indexes=[time_column(np.asarray(ev_times)[order])],
+            columns=rr.TextLog.columns(
+                text=[ev_texts[i] for i in order], level=[ev_levels[i] for i in order]
+            ),
+        )
+
+
+def _send_series(rec: rr.RecordingStream, record: RunTrace, t: FloatArray, names: tuple[str, ...]) -> None:
+    """Joint angles, the measures, the tracking errors and the slack flag."""
+    T = t.size
+    if T:
+        q = np.asarray(record.q, dtype=np.float64)
+        r = np.asarray(record.r, dtype=np.float64)
+        for i, name in enumerate(names):
+            _send_scalars(rec, f"joints/q/{name}", t, q[:, i], name=name, color=_joint_color(i))
+            _send_scalars(rec, f"measures/r/{name}", t, r[:, i], name=f"r {name}", color=_joint_color(i))
+        _send_scalars(rec, "measures/w", t, np.asarray(record.w, dtype=np.float64), name="w", color=(31, 119, 180))
+        _send_scalars(
+            rec, "measures/min_r", t, np.asarray(record.min_r, dtype=np.float64), name="min r", color=(214, 39, 40)
+        )
+        _send_scalars(
+            rec,
+            "tracking/position_error",
+            t,
+            np.asarray(record.pos_err, dtype=np.float64),
+            name="position error (m)",
+            color=(44, 160, 44),
+        )
+        ori = np.asarray(record.ori_err, dtype=np.float64)
+        if np.any(np.isfinite(ori)):
+            _send_scalars(
+                rec, "tracking/orientation_error", t, ori, name="orientation error (rad)", color=(148, 103, 189)
+            )
+        _send_scalars(
+            rec,
+            "controller/slack",
+            t,
+            np.asarray(record.slack, dtype=np.float64),
+            name="slack (task relaxed)",
+            color=(255, 127, 14),
+            step=True,
+        )
 
 
 def spawn_viewer(*paths: Path) -> None:
@@ -567,100 +429,7 @@ def _send_trace(rec: rr.RecordingStream, times: FloatArray, pts: FloatArray) -> 
         rec.log(
             entity, rr.LineStrips3D.from_fields(colors=[_TRACE_COLOR], radii=rr.Radius.ui_points(2.0)), static=True
         )
-        rec.send_columns(entity, indexes=[_time_column(times[ends])], columns=rr.LineStrips3D.columns(strips=strips))
+        rec.send_columns(entity, indexes=[time_column(times[ends])], columns=rr.LineStrips3D.columns(strips=strips))
 
 
 # ---------------------------------------------------------------------------- reading back
-
-
-@dataclass(frozen=True)
-class TextLogEntry:
-    """One text log entry read back from a recording.
-
-    Attributes:
-        time: ``sim_time`` of the entry (s).
-        level: log level (``"WARN"``, ``"ERROR"``, ...).
-        text: the message.
-        entity: entity path it was logged at (without the leading ``/``).
-    """
-
-    time: float
-    level: str
-    text: str
-    entity: str
-
-
-def _entity_filter(entity: str) -> str:
-    return "/" + entity.strip("/")
-
-
-def _duration_seconds(values: Any) -> FloatArray:
-    """Seconds of an Arrow ``duration[ns]`` column."""
-    import pyarrow as pa
-
-    arr = values.cast(pa.int64()) if hasattr(values, "cast") else pa.array(values).cast(pa.int64())
-    return np.asarray(arr.to_numpy(zero_copy_only=False), dtype=np.float64) * 1e-9
-
-
-def read_series(path: Path, entity: str) -> tuple[np.ndarray, np.ndarray]:
-    """Read back a scalar series written by :func:`write_recording`.
-
-    Args:
-        path: the ``.rrd`` file.
-        entity: entity path, e.g. ``"measures/w"`` or ``"joints/q/j1"``.
-
-    Returns:
-        ``(times, values)``: ``sim_time`` in seconds and the scalar values (float64, NaN
-        preserved), sorted by time.
-
-    Raises:
-        KeyError: the file holds no scalars at ``entity`` on ``sim_time``.
-    """
-    times: list[FloatArray] = []
-    values: list[FloatArray] = []
-    stream = RrdReader(Path(path)).stream().filter(content=_entity_filter(entity), is_static=False)
-    for chunk in stream:
-        batch = chunk.to_record_batch()
-        schema_names = batch.schema.names
-        if TIMELINE not in schema_names or "Scalars:scalars" not in schema_names:
-            continue
-        col = batch.column("Scalars:scalars")
-        valid = np.asarray(col.is_valid().to_numpy(zero_copy_only=False), dtype=bool)
-        flat = col.flatten().to_numpy(zero_copy_only=False)
-        lengths = np.asarray(col.value_lengths().fill_null(0).to_numpy(zero_copy_only=False))
-        if not np.all(lengths[valid] == 1):
-            raise ValueError(f"{entity}: expected one scalar per row")
-        tt = _duration_seconds(batch.column(TIMELINE))
-        times.append(tt[valid])
-        values.append(np.asarray(flat, dtype=np.float64))
-    if not times:
-        raise KeyError(f"no scalar series at {entity!r} on timeline {TIMELINE!r} in {path}")
-    t_all = np.concatenate(times)
-    v_all = np.concatenate(values)
-    order = np.argsort(t_all, kind="stable")
-    return t_all[order], v_all[order]
-
-
-def read_text_log_entries(path: Path, entity: str = "events") -> list[TextLogEntry]:
-    """All text log entries at ``entity`` (default ``events``, ``"**"`` for any), by time."""
-    content = "/**" if entity == "**" else _entity_filter(entity)
-    out: list[TextLogEntry] = []
-    for chunk in RrdReader(Path(path)).stream().filter(content=content):
-        batch = chunk.to_record_batch()
-        if "TextLog:text" not in batch.schema.names:
-            continue
-        texts = batch.column("TextLog:text").to_pylist()
-        levels = batch.column("TextLog:level").to_pylist() if "TextLog:level" in batch.schema.names else [None] * len(texts)
-        tt = _duration_seconds(batch.column(TIMELINE)) if TIMELINE in batch.schema.names else np.full(len(texts), np.nan)
-        for time, text, level in zip(tt, texts, levels):
-            if not text:
-                continue
-            lvl = level[0] if level else "INFO"
-            out.append(TextLogEntry(float(time), str(lvl), str(text[0]), chunk.entity_path.lstrip("/")))
-    out.sort(key=lambda e: (e.time, e.text))
-    return out
-
-
-def read_text_log(path: Path) -> list[str]:
-    """The messages of the ``events`` text log, in time order."""
-    return [e.text for e in read_text_log_entries(path)]

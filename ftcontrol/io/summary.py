@@ -37,7 +37,7 @@ from typing import Any
 
 import numpy as np
 
-from ftcontrol.sim.trace import RunTrace
+from ftcontrol.sim.trace import FailureEvent, RunTrace
 
 __all__ = ["SUMMARY_FORMAT", "csv_value", "summarize", "tracking_stats"]
 
@@ -59,6 +59,41 @@ def tracking_stats(pos_err: np.ndarray, ori_err: np.ndarray) -> dict[str, float 
         out["rms_orientation"] = _f(float(np.sqrt(np.mean(o**2))))
         out["max_orientation"] = _f(float(np.max(o)))
     return out
+
+
+def _task_completed(judge: dict[str, float | None], tolerance: float, orientation_tolerance: float | None) -> bool:
+    """Max position error within ``tolerance`` and, when ``orientation_tolerance`` is given,
+    max orientation error within it."""
+    completed = judge["max_position"] is not None and judge["max_position"] <= tolerance
+    if orientation_tolerance is not None and completed:
+        mo = judge["max_orientation"]
+        completed = mo is not None and mo <= orientation_tolerance
+    return bool(completed)
+
+
+def _locked_drift(rec: RunTrace) -> float:
+    """Max ``|q_i - locked angle|`` over the failed joints, from each one's failure on (rad)."""
+    k = rec.size
+    t = rec.t[:k]
+    d = 0.0
+    for e in rec.failures:
+        mask = t >= e.time
+        if np.any(mask):
+            d = max(d, float(np.max(np.abs(rec.q[:k][mask, e.index] - e.locked_angle))))
+    return d
+
+
+def _failure_entry(e: FailureEvent) -> dict[str, Any]:
+    """One entry of ``failures``."""
+    return {
+        "joint": e.joint,
+        "time": e.time,
+        "detected_time": e.detected_time,
+        "mode": e.mode,
+        "locked_angle": e.locked_angle,
+        "r_at_failure": _f(e.r_at_failure),
+        "w_at_failure": _f(e.w_at_failure),
+    }
 
 
 def summarize(
@@ -91,20 +126,8 @@ def summarize(
         "rms_position": None, "max_position": None, "rms_orientation": None, "max_orientation": None
     }
     judge = post_stats if fails else pre_stats
-    completed = judge["max_position"] is not None and judge["max_position"] <= tolerance
-    if has_orientation and completed:
-        mo = judge["max_orientation"]
-        completed = mo is not None and mo <= orientation_tolerance
-    completed = bool(completed and complete)
-
-    drift = None
-    if fails:
-        d = 0.0
-        for e in fails:
-            mask = t >= e.time
-            if np.any(mask):
-                d = max(d, float(np.max(np.abs(rec.q[:k][mask, e.index] - e.locked_angle))))
-        drift = d
+    completed = bool(_task_completed(judge, tolerance, orientation_tolerance if has_orientation else None) and complete)
+    drift = _locked_drift(rec) if fails else None
     sim_time = float(t[-1] - t[0]) + (float(t[1] - t[0]) if k > 1 else 0.0) if k else 0.0
     minr_pre = rec.min_r[:k][pre]
     first = [e for e in fails if e.time == t_fail]  # joints failing at the first failure instant
@@ -118,18 +141,7 @@ def summarize(
         "task": task,
         "joints": list(rec.joint_names),
         "scale": scale,
-        "failures": [
-            {
-                "joint": e.joint,
-                "time": e.time,
-                "detected_time": e.detected_time,
-                "mode": e.mode,
-                "locked_angle": e.locked_angle,
-                "r_at_failure": _f(e.r_at_failure),
-                "w_at_failure": _f(e.w_at_failure),
-            }
-            for e in fails
-        ],
+        "failures": [_failure_entry(e) for e in fails],
         "tracking": {"pre_failure": pre_stats, "post_failure": post_stats},
         "task_completed": completed,
         "tolerance": tolerance,

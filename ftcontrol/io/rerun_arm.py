@@ -1,0 +1,138 @@
+"""The arm in a run recording: its geometry, logged once with :mod:`rerun_loader_mjcf`,
+and every body's pose over time, replayed with ``mujoco.mj_kinematics``."""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+from typing import Any
+
+import mujoco
+import numpy as np
+import rerun as rr
+from numpy.typing import NDArray
+from rerun_loader_mjcf import MJCFLogger
+
+from ftcontrol.core.kinematics import ArmKinematics
+from ftcontrol.io.blueprint import TIMELINE, time_column
+
+__all__ = ["ARM_ROOT", "Replay", "replay_kinematics", "send_geometry"]
+
+FloatArray = NDArray[np.float64]
+
+ARM_ROOT = "world/arm"
+"""Entity root under which :mod:`rerun_loader_mjcf` logs the model."""
+
+
+class _ArmGeometryLogger(MJCFLogger):
+    """:class:`rerun_loader_mjcf.MJCFLogger` that logs only the geometry.
+
+    Body poses are sent column-wise by :func:`write_recording`, so the single initial pose
+    that ``log_model`` would log is skipped; planes without a texture (which the loader
+    skips with a warning) are drawn as a flat quad in the geom's colour; geom types the
+    loader cannot draw (height fields, SDFs) are left out with a warning instead of failing.
+    """
+
+    def log_data(self, data: mujoco.MjData, recording: rr.RecordingStream | None = None) -> None:
+        """Do nothing: body transforms are sent in bulk by :func:`write_recording`."""
+
+    def _log_primitive_geom(
+        self,
+        entity_path: str,
+        geom: Any,
+        rgba: Any,
+        recording: rr.RecordingStream | None,
+    ) -> None:
+        try:
+            super()._log_primitive_geom(entity_path, geom, rgba, recording)
+        except NotImplementedError as exc:  # e.g. height fields: leave the geom out
+            warnings.warn(f"recording: geom not drawn: {exc}", stacklevel=2)
+
+    def _log_plane_geom(
+        self,
+        entity_path: str,
+        geom: Any,
+        mat_id: int,
+        tex_id: int,
+        recording: rr.RecordingStream,
+    ) -> None:
+        if tex_id != -1:
+            super()._log_plane_geom(entity_path, geom, mat_id, tex_id, recording)
+            return
+        extent = max(float(self.model.stat.extent), 1.0)
+        hx = float(geom.size[0]) if geom.size[0] > 0 else extent
+        hy = float(geom.size[1]) if geom.size[1] > 0 else extent
+        rgba = self.model.mat_rgba[mat_id] if mat_id != -1 else geom.rgba
+        color = (np.asarray(rgba, dtype=np.float64) * 255).astype(np.uint8)
+        rr.log(
+            entity_path,
+            rr.Mesh3D(
+                vertex_positions=[[-hx, -hy, 0.0], [hx, -hy, 0.0], [hx, hy, 0.0], [-hx, hy, 0.0]],
+                triangle_indices=[[0, 1, 2], [0, 2, 3]],
+                vertex_normals=[[0.0, 0.0, 1.0]] * 4,
+                vertex_colors=np.tile(color, (4, 1)),
+            ),
+            static=True,
+            recording=recording,
+        )
+
+
+@dataclass(frozen=True)
+class Replay:
+    """Body poses and arm joint anchors at the rows of a run where ``q`` is finite."""
+
+    rows: NDArray[np.int64]  # indices into record.t
+    xpos: FloatArray  # (k, nbody, 3)
+    xquat_xyzw: FloatArray  # (k, nbody, 4)
+    xanchor: FloatArray  # (k, n, 3)
+
+
+def replay_kinematics(model: mujoco.MjModel, kinematics: ArmKinematics, q: FloatArray) -> Replay:
+    """Forward kinematics of every finite row of ``q`` (other coordinates at ``qpos0``)."""
+    rows = np.flatnonzero(np.all(np.isfinite(q), axis=1)).astype(np.int64)
+    k, nbody, n = rows.size, model.nbody, kinematics.n
+    xpos = np.empty((k, nbody, 3))
+    xquat = np.empty((k, nbody, 4))
+    xanchor = np.empty((k, n, 3))
+    data = mujoco.MjData(model)
+    data.qpos[:] = model.qpos0
+    qpos_ids = kinematics.qpos_ids
+    joint_ids = kinematics.joint_ids
+    for out, row in enumerate(rows):
+        data.qpos[qpos_ids] = q[row]
+        mujoco.mj_kinematics(model, data)
+        xpos[out] = data.xpos
+        xquat[out] = data.xquat
+        xanchor[out] = data.xanchor[joint_ids]
+    return Replay(rows, xpos, xquat[:, :, [1, 2, 3, 0]], xanchor)
+
+
+def _body_name(model: mujoco.MjModel, body_id: int) -> str:
+    # Same naming as rerun_loader_mjcf (name, else body_<id>).
+    name = model.body(body_id).name
+    return name if name else f"body_{body_id}"
+
+
+def send_geometry(rec: rr.RecordingStream, model: mujoco.MjModel, replay: Replay, t: FloatArray, t0: float) -> None:
+    """The arm's geometry (static) and each body's pose over time (static if it does not move)."""
+    logger = _ArmGeometryLogger(model, entity_path_prefix=ARM_ROOT)
+    # The loader logs primitive geoms (capsules, spheres, cylinders) as temporal
+    # data at the current time: put them at the start of the run.
+    rec.set_time(TIMELINE, duration=min(t0, 0.0))
+    logger.log_model(recording=rec)
+    rec.reset_time()
+    body_times = t[replay.rows]
+    for b in range(model.nbody):
+        entity = logger.paths.body_path(_body_name(model, b))
+        pos, quat = replay.xpos[:, b], replay.xquat_xyzw[:, b]
+        if pos.shape[0] == 0:
+            continue
+        moves = not (np.allclose(pos, pos[0], atol=1e-12) and np.allclose(quat, quat[0], atol=1e-12))
+        if moves:
+            rec.send_columns(
+                entity,
+                indexes=[time_column(body_times)],
+                columns=rr.Transform3D.columns(translation=pos, quaternion=quat),
+            )
+        else:
+            rec.log(entity, rr.Transform3D(translation=pos[0], quaternion=quat[0]), static=True)

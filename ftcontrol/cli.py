@@ -26,7 +26,7 @@ class _Parser(argparse.ArgumentParser):
     """An ArgumentParser whose usage errors are one line and exit with status 2."""
 
     def error(self, message: str) -> None:  # type: ignore[override]
-        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
+        self.exit(2, f"ftcontrol: error: {message} (see {self.prog} --help)\n")
 
 
 # ---------------------------------------------------------------------- analyze
@@ -268,7 +268,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     from ftcontrol.experiments.compare import compare_strategies, parse_strategies
     from ftcontrol.sim.scenario import load_scenario
 
-    sc = load_scenario(args.scenario)
+    sc = load_scenario(_resolve_scenario_path(args.scenario))
     strategies = parse_strategies(args.strategies)
     _check_workers(args.workers)
     out = Path(args.out) if args.out else Path("runs") / f"compare-{sc.display_name}"
@@ -282,7 +282,7 @@ def cmd_campaign(args: argparse.Namespace) -> int:
 
     _check_workers(args.workers)
     plan = resolve_campaign(
-        args.scenario, strategies=args.strategies, joints=args.joints, times=args.times, failures=args.failures,
+        str(_resolve_scenario_path(args.scenario)), strategies=args.strategies, joints=args.joints, times=args.times, failures=args.failures,
         seed=args.seed, seeds=args.seeds, out_dir=args.out,
     )
     try:
@@ -304,22 +304,10 @@ def cmd_schema(args: argparse.Namespace) -> int:
 
 
 # ---------------------------------------------------------------------- parser
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of the ``ftcontrol`` command."""
-    p = _Parser(
-        prog="ftcontrol",
-        description="Fault-tolerant redundancy resolution for redundant arms: the fault-tolerance measures of "
-        "Roberts & Maciejewski (1996), a QP controller that climbs them in MuJoCo, locked-joint failures, Rerun logs.",
-    )
-    from . import __version__
-
-    p.add_argument("--version", action="version", version=f"ftcontrol {__version__}")
-    sub = p.add_subparsers(dest="command", metavar="COMMAND")
-    sub.required = True
-
+def _add_analyze(sub: Any) -> None:
     a = sub.add_parser("analyze", help="fault-tolerance measures of a model at a configuration, or of a raw Jacobian",
                        description="Report w, r_i, w_i per joint, rank, redundancy, intolerant joints and (K >= 2) every K-set's r_F.")
-    a.add_argument("model", nargs="?", help="MJCF model file")
+    a.add_argument("model", nargs="?", help="MJCF model file, or the name of a shipped model (e.g. kuka_iiwa14.xml)")
     a.add_argument("--jacobian", help='raw matrix, rows separated by ";", e.g. "1,0,-1,0;0,1,0,-1"')
     a.add_argument("--site", default="ee", help="end-effector site (default: ee)")
     a.add_argument("--q", help="joint angles q1,q2,... in rad (default: first keyframe, else qpos0)")
@@ -329,35 +317,42 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument("--json", action="store_true", help="print one JSON object")
     a.set_defaults(func=cmd_analyze)
 
-    r = sub.add_parser("run", help="simulate a scenario and log it to Rerun",
-                       description="Run a scenario (default: scenarios/iiwa_pose_circle.toml); writes DIR/run.rrd and DIR/summary.json.")
-    r.add_argument("scenario", nargs="?", help="scenario TOML file (default: the iiwa pose circle with one failure)")
+
+def _add_run(sub: Any) -> None:
     from ftcontrol.control.strategies import strategy_names
 
-    r.add_argument("--strategy", metavar="NAME", help=f"override [controller].strategy ({', '.join(strategy_names())})")
+    r = sub.add_parser("run", help="simulate a scenario and log it to Rerun",
+                       description="Run a scenario (default: the shipped iiwa_pose_circle.toml); writes DIR/run.rrd and DIR/summary.json.")
+    r.add_argument("scenario", nargs="?", help="scenario TOML file, or the name of a shipped scenario (default: iiwa_pose_circle)")
+    r.add_argument("--strategy", metavar="NAME", choices=strategy_names(),
+                   help=f"override [controller].strategy ({', '.join(strategy_names())})")
     r.add_argument("--out", help="output folder (default: runs/<scenario name>)")
     r.add_argument("--no-log", action="store_true", help="do not write the Rerun recording")
     r.add_argument("--spawn", action="store_true", help="open the recording in the Rerun viewer")
     r.add_argument("--json", action="store_true", help="print the summary as JSON")
     r.set_defaults(func=cmd_run)
 
+
+def _add_compare(sub: Any) -> None:
     c = sub.add_parser("compare", help="run one scenario under several strategies; table, plots, recordings")
-    c.add_argument("scenario", help="scenario TOML file")
+    c.add_argument("scenario", help="scenario TOML file, or the name of a shipped scenario")
     c.add_argument("--strategies", default="all", help="comma list or 'all' (default: all)")
     c.add_argument("--out", help="output folder (default: runs/compare-<scenario>)")
     c.add_argument("--no-log", action="store_true", help="do not write Rerun recordings")
     c.add_argument("--workers", type=int, default=1, help="parallel worker processes (default 1)")
     c.set_defaults(func=cmd_compare)
 
+
+def _add_campaign(sub: Any) -> None:
+    from ftcontrol.experiments.campaign import BACKENDS
+
     g = sub.add_parser("campaign", help="failure-injection campaign over strategies x joints x failure times")
-    g.add_argument("scenario", help="scenario TOML file")
+    g.add_argument("scenario", help="scenario TOML file, or the name of a shipped scenario")
     g.add_argument("--strategies", default="all", help="comma list or 'all'")
     g.add_argument("--joints", default="all", help="'all' or comma list of joint names")
     g.add_argument("--times", default="5", help="N evenly spaced failure times over the path, or t1,t2,... in s")
     g.add_argument("--failures", type=int, default=1, choices=[1, 2], help="joints failing per cell (1 or 2)")
     g.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
-    from ftcontrol.experiments.campaign import BACKENDS
-
     g.add_argument("--backend", default="local", choices=list(BACKENDS), help="local processes or a Ray cluster")
     g.add_argument("--address", help="Ray cluster address (default: start a local one)")
     g.add_argument("--out", help="output folder (default: runs/campaign-<scenario>)")
@@ -366,6 +361,8 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--resume", action="store_true", help="redo only the cells missing from --out")
     g.set_defaults(func=cmd_campaign)
 
+
+def _add_tools(sub: Any) -> None:
     f = sub.add_parser("figures", help="reproduce Fig. 3 and Fig. 4 of the paper (planar 3R)")
     f.add_argument("--out", default="figures", help="output folder (default: figures)")
     f.add_argument("--resolution", type=int, default=361, help="grid points per axis (default 361)")
@@ -383,6 +380,22 @@ def build_parser() -> argparse.ArgumentParser:
     sc = sub.add_parser("schema", help="print the JSON Schema of a scenario file (or, --markdown, a reference)")
     sc.add_argument("--markdown", action="store_true", help="print a Markdown reference of every table and key")
     sc.set_defaults(func=cmd_schema)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of the ``ftcontrol`` command."""
+    from ftcontrol import __version__
+
+    p = _Parser(
+        prog="ftcontrol",
+        description="Fault-tolerant redundancy resolution for redundant arms: the fault-tolerance measures of "
+        "Roberts & Maciejewski (1996), a QP controller that climbs them in MuJoCo, locked-joint failures, Rerun logs.",
+    )
+    p.add_argument("--version", action="version", version=f"ftcontrol {__version__}")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+    for add in (_add_analyze, _add_run, _add_compare, _add_campaign, _add_tools):
+        add(sub)
     return p
 
 

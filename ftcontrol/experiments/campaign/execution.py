@@ -15,6 +15,8 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
+from threadpoolctl import threadpool_limits
+
 import ftcontrol
 from ftcontrol.errors import InputError
 from ftcontrol.experiments.campaign.plan import CampaignPlan, Cell
@@ -85,18 +87,8 @@ def _run_cell_payload(payload: tuple[str, dict[str, Any]]) -> dict[str, Any]:
 
 # ---------------------------------------------------------------------------- local backend
 def _init_worker() -> None:
-    """Process-pool initializer: one BLAS/OpenMP thread in this worker process.
-
-    Uses threadpoolctl when it is installed (it also limits pools already loaded);
-    otherwise it sets the variables in this worker's own environment, which reaches the
-    libraries the worker loads afterwards.
-    """
-    for var, value in WORKER_THREAD_ENV.items():
-        os.environ.setdefault(var, value)
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:
-        return
+    """Process-pool initializer: one BLAS/OpenMP thread in this worker process
+    (threadpoolctl limits the thread pools of the libraries already loaded)."""
     threadpool_limits(limits=1)
 
 

@@ -4,7 +4,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
-PLANAR3R = Path(__file__).resolve().parents[1] / "models" / "planar3r.xml"
+ROOT = Path(__file__).resolve().parents[1]
+"""The repository's top folder."""
+MODELS = ROOT / "models"
+SCENARIOS = ROOT / "scenarios"
+PKG = ROOT / "ftcontrol"
+MENAGERIE_IIWA = ROOT.parent / "shared" / "menagerie" / "kuka_iiwa_14" / "scene.xml"
+"""The third-party Menagerie iiwa beside the checkout (tests that use it skip when absent)."""
+PLANAR3R = MODELS / "planar3r.xml"
 
 
 def write_planar3r_scenario(

@@ -8,8 +8,8 @@ import ast
 from pathlib import Path
 
 import pytest
+from conftest import PKG
 
-PKG = Path(__file__).resolve().parents[1] / "ftcontrol"
 
 LAYERS: dict[str, int] = {
     "errors": 0,

@@ -17,8 +17,8 @@ import numpy as np
 import pytest
 
 from ftcontrol import cli
+from conftest import ROOT
 
-ROOT = Path(__file__).resolve().parent.parent
 MODELS = ROOT / "models"
 SUBCOMMANDS = [["analyze"], ["run"], ["compare"], ["campaign"], ["figures"], ["model"], ["model", "from-dh"]]
 ANALYZE_KEYS = {"joints", "w", "r", "w_reduced", "rank", "redundancy", "intolerant", "scale"}

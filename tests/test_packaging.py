@@ -22,8 +22,8 @@ from ftcontrol import resources
 from ftcontrol.cli import main
 from ftcontrol.errors import ModelError, ScenarioError
 from ftcontrol.sim.scenario import SCENARIO_DIR, default_scenario_path, load_scenario
+from conftest import ROOT
 
-ROOT = Path(__file__).resolve().parents[1]
 DATA_DIRS = ("models", "scenarios")
 MENAGERIE = "menagerie_iiwa_circle.toml"  # references ../../shared/menagerie, not shipped
 

@@ -6,7 +6,6 @@ from __future__ import annotations
 import itertools
 import math
 import zlib
-from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -29,8 +28,8 @@ from ftcontrol.control import (
 from ftcontrol.errors import InputError
 from ftcontrol.core.gradients import fault_tolerance_gradient
 from ftcontrol.core.kinematics import ArmKinematics, load_model
+from conftest import ROOT
 
-ROOT = Path(__file__).resolve().parent.parent
 MODELS = ROOT / "models"
 FloatArray = NDArray[np.float64]
 

@@ -11,8 +11,8 @@ from ftcontrol.cli import main
 from ftcontrol.experiments.compare import compare_strategies
 from ftcontrol.errors import InputError
 from ftcontrol.sim.scenario import load_scenario
-
 from conftest import snapshot, write_planar3r_scenario
+
 
 
 

@@ -21,11 +21,10 @@ from numpy.typing import NDArray
 from ftcontrol.errors import DimensionError, InputError, JointError, ModelError
 from ftcontrol.core.kinematics import ArmKinematics, Task, load_model
 from ftcontrol.core.measures import fault_tolerance
+from conftest import MENAGERIE_IIWA, ROOT
 
 FloatArray = NDArray[np.float64]
 
-ROOT = Path(__file__).resolve().parents[1]
-MENAGERIE_IIWA = Path(__file__).resolve().parents[1].parent / "shared" / "menagerie" / "kuka_iiwa_14" / "scene.xml"
 
 # --------------------------------------------------------------------------- inline models
 BRANCHED = """

@@ -21,8 +21,8 @@ from ftcontrol.io.rerun_log import read_series, read_text_log_entries
 from ftcontrol.experiments.runner import RunResult, run_scenario
 from ftcontrol.sim.scenario import Scenario, load_scenario, scenario_from_dict
 from ftcontrol.sim.simulation import build_simulation
+from conftest import ROOT
 
-ROOT = Path(__file__).resolve().parent.parent
 SCENARIOS = ROOT / "scenarios"
 FloatArray = NDArray[np.float64]
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -24,8 +23,8 @@ from ftcontrol.control import (
 from ftcontrol.control.strategies import ascent_terms
 from ftcontrol.core import ArmKinematics, load_model
 from ftcontrol.errors import InputError
+from conftest import MODELS
 
-MODELS = Path(__file__).resolve().parents[1] / "models"
 
 
 def test_registry_knows_every_strategy_class_and_name() -> None:

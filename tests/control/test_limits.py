@@ -3,7 +3,6 @@ and physical invariants."""
 
 from __future__ import annotations
 
-from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -13,8 +12,8 @@ from ftcontrol.control import FloorLimit, JointBoxLimit, LimitConstraint, Workin
 from ftcontrol.control.limits import Limit, arm_geoms
 from ftcontrol.core import ArmKinematics, load_model
 from ftcontrol.errors import InputError
+from conftest import MODELS
 
-MODELS = Path(__file__).resolve().parents[1] / "models"
 
 
 def _kin(name: str, task: str = "position") -> ArmKinematics:

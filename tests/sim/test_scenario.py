@@ -12,8 +12,8 @@ from ftcontrol import cli
 from ftcontrol.errors import InputError, ScenarioError
 from ftcontrol.sim.scenario import load_scenario
 from ftcontrol.sim.simulation import build_simulation
+from conftest import ROOT
 
-ROOT = Path(__file__).resolve().parent.parent
 SCENARIOS = ROOT / "scenarios"
 SHIPPED = sorted(SCENARIOS.glob("*.toml"))
 PLANAR3R = json.dumps(str(ROOT / "models" / "planar3r.xml"))

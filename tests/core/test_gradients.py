@@ -23,11 +23,10 @@ from ftcontrol.errors import DimensionError
 from ftcontrol.core.gradients import fault_tolerance_gradient
 from ftcontrol.core.kinematics import ArmKinematics, load_model
 from ftcontrol.core.measures import fault_tolerance
+from conftest import MENAGERIE_IIWA, ROOT
 
 FloatArray = NDArray[np.float64]
 
-ROOT = Path(__file__).resolve().parents[1]
-MENAGERIE_IIWA = Path(__file__).resolve().parents[1].parent / "shared" / "menagerie" / "kuka_iiwa_14" / "scene.xml"
 MODEL_FILES = sorted((ROOT / "models").glob("*.xml"))
 H_STEP = 1e-6
 

@@ -23,8 +23,8 @@ from ftcontrol.io.rerun_log import (
     read_text_log_entries,
     write_recording,
 )
+from conftest import MENAGERIE_IIWA
 
-MENAGERIE_IIWA = Path(__file__).resolve().parents[1].parent / "shared/menagerie/kuka_iiwa_14/scene.xml"
 
 PLANAR_XML = """
 <mujoco model="tiny_planar3">

@@ -28,6 +28,7 @@ import pytest
 from ftcontrol.core.kinematics import ArmKinematics
 from ftcontrol.sim.trace import FailureEvent, RunTrace
 from ftcontrol.io.rerun_log import TIMELINE, write_recording
+from conftest import MENAGERIE_IIWA
 
 pytestmark = pytest.mark.viewer
 
@@ -57,7 +58,6 @@ PLANAR_XML = """
 </mujoco>
 """
 
-MENAGERIE_IIWA = Path(__file__).resolve().parents[1].parent / "shared/menagerie/kuka_iiwa_14/scene.xml"
 
 
 def _record(kin: ArmKinematics, steps: int = 200, dt: float = 0.01) -> RunTrace:

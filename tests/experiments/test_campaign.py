@@ -19,10 +19,11 @@ from ftcontrol.experiments.campaign import (
 from ftcontrol.cli import main
 from ftcontrol.errors import InputError
 from ftcontrol.sim.scenario import load_scenario
+from conftest import MODELS, snapshot, write_planar3r_scenario
 
-from conftest import snapshot, write_planar3r_scenario
 
-IIWA = Path(__file__).resolve().parents[1] / "models" / "kuka_iiwa14.xml"
+
+IIWA = MODELS / "kuka_iiwa14.xml"
 
 
 def _scenario(tmp_path: Path, name: str = "p3", duration: float = 0.8, noise: float = 0.02) -> Path:

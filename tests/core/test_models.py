@@ -12,8 +12,8 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import pytest
+from conftest import ROOT
 
-ROOT = Path(__file__).resolve().parents[1]
 MODELS = ROOT / "models"
 MODEL_FILES = sorted(MODELS.glob("*.xml"))
 MENAGERIE_IIWA = ROOT / ".." / "shared" / "menagerie" / "kuka_iiwa_14" / "iiwa14.xml"

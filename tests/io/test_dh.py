@@ -19,8 +19,8 @@ from hypothesis import strategies as st
 from ftcontrol.io import dh, dh_mjcf
 from ftcontrol.io.dh import DHRow, DHTable, dh_to_mjcf, read_dh_table, write_dh_model
 from ftcontrol.errors import DHTableError, InputError, ModelError
+from conftest import ROOT
 
-ROOT = Path(__file__).resolve().parents[1]
 DH_DIR = ROOT / "models" / "dh"
 
 

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
+
+import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 """The repository's top folder."""
@@ -51,3 +54,17 @@ q = [0.0, 1.5, -1.0]
 def snapshot(d: Path) -> dict[str, bytes]:
     """Every file below ``d`` (relative path -> bytes); empty if ``d`` does not exist."""
     return {str(p.relative_to(d)): p.read_bytes() for p in sorted(d.rglob("*")) if p.is_file()} if d.exists() else {}
+
+
+def mod_dh(a: float, d: float, alpha: float, theta: float) -> np.ndarray:
+    """Modified (Craig) DH transform ``Rx(alpha) Tx(a) Rz(theta) Tz(d)``, written out in closed
+    form (an independent oracle for the DH builder and the Panda model)."""
+    ct, st, ca, sa = math.cos(theta), math.sin(theta), math.cos(alpha), math.sin(alpha)
+    return np.array(
+        [
+            [ct, -st, 0, a],
+            [st * ca, ct * ca, -sa, -sa * d],
+            [st * sa, ct * sa, ca, ca * d],
+            [0, 0, 0, 1],
+        ]
+    )

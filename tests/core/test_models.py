@@ -12,7 +12,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import pytest
-from conftest import ROOT
+from conftest import ROOT, mod_dh
 
 MODELS = ROOT / "models"
 MODEL_FILES = sorted(MODELS.glob("*.xml"))
@@ -255,19 +255,6 @@ def test_iiwa_matches_menagerie() -> None:
         np.testing.assert_allclose(r, rr, atol=1e-6)
 
 
-def _mdh(a: float, d: float, alpha: float, theta: float) -> np.ndarray:
-    ca, sa, ct, st = math.cos(alpha), math.sin(alpha), math.cos(theta), math.sin(theta)
-    # Craig: Rx(alpha) Tx(a) Rz(theta) Tz(d), written out
-    return np.array(
-        [
-            [ct, -st, 0, a],
-            [st * ca, ct * ca, -sa, -sa * d],
-            [st * sa, ct * sa, ca, ca * d],
-            [0, 0, 0, 1],
-        ]
-    )
-
-
 PANDA_A = [0, 0, 0, 0.0825, -0.0825, 0, 0.088]
 PANDA_D = [0.333, 0, 0.316, 0, 0.384, 0, 0]
 PANDA_ALPHA = [0, -math.pi / 2, math.pi / 2, math.pi / 2, -math.pi / 2, math.pi / 2, math.pi / 2]
@@ -276,8 +263,8 @@ PANDA_ALPHA = [0, -math.pi / 2, math.pi / 2, math.pi / 2, -math.pi / 2, math.pi 
 def panda_fk(q: np.ndarray) -> np.ndarray:
     t = np.eye(4)
     for i in range(7):
-        t = t @ _mdh(PANDA_A[i], PANDA_D[i], PANDA_ALPHA[i], q[i])
-    return t @ _mdh(0, 0.107, 0, 0)
+        t = t @ mod_dh(PANDA_A[i], PANDA_D[i], PANDA_ALPHA[i], q[i])
+    return t @ mod_dh(0, 0.107, 0, 0)
 
 
 def test_panda_matches_modified_dh() -> None:

@@ -19,7 +19,7 @@ from hypothesis import strategies as st
 from ftcontrol.io import dh, dh_mjcf
 from ftcontrol.io.dh import DHRow, DHTable, dh_to_mjcf, read_dh_table, write_dh_model
 from ftcontrol.errors import DHTableError, InputError, ModelError
-from conftest import ROOT
+from conftest import ROOT, mod_dh
 
 DH_DIR = ROOT / "models" / "dh"
 
@@ -35,19 +35,6 @@ def std_dh(a: float, d: float, alpha: float, theta: float) -> np.ndarray:
             [ct, -stt * ca, stt * sa, a * ct],
             [stt, ct * ca, -ct * sa, a * stt],
             [0, sa, ca, d],
-            [0, 0, 0, 1],
-        ]
-    )
-
-
-def mod_dh(a: float, d: float, alpha: float, theta: float) -> np.ndarray:
-    """Modified (Craig) DH: Rx(alpha) Tx(a) Rz(theta) Tz(d), closed form."""
-    ct, stt, ca, sa = math.cos(theta), math.sin(theta), math.cos(alpha), math.sin(alpha)
-    return np.array(
-        [
-            [ct, -stt, 0, a],
-            [stt * ca, ct * ca, -sa, -sa * d],
-            [stt * sa, ct * sa, ca, ca * d],
             [0, 0, 0, 1],
         ]
     )

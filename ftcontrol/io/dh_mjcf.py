@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
+import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
@@ -34,23 +35,31 @@ _GRAVITY = 9.81
 # --------------------------------------------------------------------------- MJCF
 
 
-def _qmul(p: tuple[float, float, float, float], q: tuple[float, float, float, float]) -> tuple[float, float, float, float]:
-    w1, x1, y1, z1 = p
-    w2, x2, y2, z2 = q
-    return (
-        w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
-        w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-        w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
-        w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
-    )
+Quat = tuple[float, float, float, float]
 
 
-def _quat_rx(t: float) -> tuple[float, float, float, float]:
-    return (math.cos(t / 2), math.sin(t / 2), 0.0, 0.0)
+def _qmul(p: Quat, q: Quat) -> Quat:
+    """Hamilton product ``p q`` (MuJoCo's ``mju_mulQuat``), ``(w, x, y, z)``."""
+    out = np.empty(4)
+    mujoco.mju_mulQuat(out, np.asarray(p, dtype=np.float64), np.asarray(q, dtype=np.float64))
+    w, x, y, z = (float(v) for v in out)
+    return (w, x, y, z)
 
 
-def _quat_rz(t: float) -> tuple[float, float, float, float]:
-    return (math.cos(t / 2), 0.0, 0.0, math.sin(t / 2))
+def _axis_quat(axis: tuple[float, float, float], t: float) -> Quat:
+    """Rotation by ``t`` rad about a unit ``axis`` (MuJoCo's ``mju_axisAngle2Quat``)."""
+    out = np.empty(4)
+    mujoco.mju_axisAngle2Quat(out, np.asarray(axis, dtype=np.float64), t)
+    w, x, y, z = (float(v) for v in out)
+    return (w, x, y, z)
+
+
+def _quat_rx(t: float) -> Quat:
+    return _axis_quat((1.0, 0.0, 0.0), t)
+
+
+def _quat_rz(t: float) -> Quat:
+    return _axis_quat((0.0, 0.0, 1.0), t)
 
 
 def _fmt(*xs: float) -> str:

@@ -108,6 +108,15 @@ class InitialSection(_Strict):
         default=None, description='start of the self-motion with mode = "optimize" (default: q if given)'
     )
     optimize_time: float = Field(default=3.0, gt=0, description="seconds of self-motion with mode = \"optimize\"")
+    optimize_search: Literal["global", "local"] = Field(
+        default="global",
+        description='with mode = "optimize": "global" searches the whole self-motion manifold of the start pose '
+        "(sampled starts, each polished by the controller's ascent) for the strategy's best measure; "
+        '"local" climbs from the start alone (the nearest local maximum)',
+    )
+    optimize_starts: int = Field(
+        default=24, ge=1, le=1000, description='configurations sampled by optimize_search = "global" (seeded by `seed`)'
+    )
     noise: float = Field(
         default=0.0, ge=0, description="rad, standard deviation of a perturbation of the start q seeded by `seed`"
     )

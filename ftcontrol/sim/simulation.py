@@ -51,6 +51,7 @@ from ftcontrol.sim.physics import (
 )
 from ftcontrol.sim.scenario import Scenario
 from ftcontrol.sim.start import optimize_start, resolve_initial_q
+from ftcontrol.sim.start_search import global_optimize_start
 from ftcontrol.sim.trace import FailureEvent, RunTrace
 from ftcontrol.sim.trajectories import Path as TargetPath
 from ftcontrol.sim.trajectories import PathSample
@@ -332,7 +333,11 @@ def build_simulation(sc: Scenario, *, strategy: str | None = None) -> Simulation
 
     q0 = resolve_initial_q(sc, model, kin)
     if sc.initial.resolved_mode == "optimize":
-        q0 = optimize_start(kin, config, vlim, q0, sc.initial.optimize_time)
+        init = sc.initial
+        if init.optimize_search == "local":
+            q0 = optimize_start(kin, config, vlim, q0, init.optimize_time)
+        else:
+            q0 = global_optimize_start(kin, config, vlim, q0, init.optimize_time, starts=init.optimize_starts, seed=sc.seed).q
     d = _start_data(model, kin, q0)
     path = _start_path(sc, kin, d)
 

@@ -12,8 +12,17 @@ that drives the model's actuators:
 * motors (no bias): ``ctrl = kp (q_ref - q) + kd (qdot_cmd - qdot)`` with the scenario's
   servo gains.
 
-The robot's low-level controller compensates gravity and Coriolis forces on the arm's
-joints (``qfrc_applied = qfrc_bias``), as real torque-controlled arms do.
+The commanded velocity changes at each control step. Between two commands ``qdot_{k-1}``
+and ``qdot_k`` the low-level controller ramps the velocity reference linearly over the
+control period ``T`` (a first-order hold: ``qdot_ref(s) = qdot_{k-1} + a s``, ``a = (qdot_k -
+qdot_{k-1}) / T``), integrates it into ``q_ref``, and feeds the inertial torque of that ramp
+forward, ``M(q) a`` (MuJoCo's ``mj_mulM``), besides compensating gravity and Coriolis forces
+on the arm's joints (``qfrc_applied = qfrc_bias + M a`` on the arm's dofs), as real
+torque-controlled arms do. Without the hold a velocity step (self-motion starting, a worst
+case switching) lags behind the servo by millimetres; with it the servo tracks the
+reference to a fraction of a millimetre. The low-level controller does not know of a
+failure before the controller does: until detection it ramps and feeds forward the
+locked joint's command too, and the brake holds against it.
 
 A locked failure brakes the joint in the physics: a joint equality constraint
 ``q_i = q_lock`` (added to the model through ``MjSpec``, stiff ``solref``) is switched on
@@ -73,6 +82,7 @@ class _RunState:
     events: dict[str, FailureEvent] = field(default_factory=dict)
     last_r: FloatArray = field(default_factory=lambda: np.full(0, np.nan))
     last_w: float = float("nan")
+    qdot_prev: FloatArray = field(default_factory=lambda: np.zeros(0))
 
 
 @dataclass
@@ -192,8 +202,9 @@ class Simulation:
         rec.size = k + 1
 
     def _physics_steps(self, st: _RunState, qdot: FloatArray) -> None:
-        """The physics steps of one control period: integrate ``qdot`` into the reference,
-        drive the actuators, compensate gravity, engage due brakes, step."""
+        """The physics steps of one control period: ramp the velocity reference from the last
+        command to ``qdot`` and integrate it into the position reference, drive the actuators,
+        feed the ramp's inertial torque forward and compensate gravity, engage due brakes, step."""
         m, d, kin, act = self.model, self.data, self.kinematics, self.actuation
         h = float(m.opt.timestep)
         dofs, qpos_ids = kin.dof_ids, kin.qpos_ids
@@ -202,23 +213,31 @@ class Simulation:
         vel_act, vel_j = act.split(1)
         mot_act, mot_j = act.split(2)
         q_ref = st.q_ref
-        ff = act.ff[pos_j] * qdot[pos_j]
-        for _ in range(self.substeps):
-            q_ref += qdot * h
+        prev = st.qdot_prev if st.qdot_prev.size else np.zeros_like(qdot)
+        accel = (qdot - prev) / (self.substeps * h)
+        qacc = np.zeros(m.nv)
+        qacc[dofs] = accel
+        tau = np.zeros(m.nv)
+        for s in range(self.substeps):
+            v_mid = prev + accel * ((s + 0.5) * h)  # exact integral of the ramp over the substep
+            v_end = prev + accel * ((s + 1) * h)
+            q_ref += v_mid * h
             qm = d.qpos[qpos_ids]
             np.clip(q_ref, qm - MAX_REFERENCE_LEAD, qm + MAX_REFERENCE_LEAD, out=q_ref)
             np.clip(q_ref, lo, hi, out=q_ref)
             if pos_act.size:
-                d.ctrl[pos_act] = q_ref[pos_j] + ff
+                d.ctrl[pos_act] = q_ref[pos_j] + act.ff[pos_j] * v_end[pos_j]
             if vel_act.size:
-                d.ctrl[vel_act] = qdot[vel_j]
+                d.ctrl[vel_act] = v_end[vel_j]
             if mot_act.size:
                 d.ctrl[mot_act] = act.kp * (q_ref[mot_j] - d.qpos[qpos_ids[mot_j]]) + act.kd * (
-                    qdot[mot_j] - d.qvel[dofs[mot_j]]
+                    v_end[mot_j] - d.qvel[dofs[mot_j]]
                 )
-            d.qfrc_applied[dofs] = d.qfrc_bias[dofs]
+            mujoco.mj_mulM(m, d, tau, qacc)
+            d.qfrc_applied[dofs] = d.qfrc_bias[dofs] + tau[dofs]
             self._engage_brakes(st)
             mujoco.mj_step(m, d)
+        st.qdot_prev = qdot.copy()
 
     def _engage_brakes(self, st: _RunState) -> None:
         """Lock the joints whose failure time has come (brake equality on, velocity zeroed)."""

@@ -1,0 +1,99 @@
+"""Whole-run benchmarks: the Rerun logging overhead of a default run, the start-up time
+from ``ftcontrol run`` to the first control step, and campaign throughput. Used by
+``benchmarks/run_all.py``; everything goes through the public functions."""
+
+from __future__ import annotations
+
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def logging_overhead(repeats: int) -> dict[str, Any]:
+    """``run_scenario`` on the default scenario with ``log=True`` and ``log=False`` (both with
+    an output folder, so both write ``summary.json``), alternated ``repeats`` times in this
+    process; ``overhead`` = median(on) / median(off) - 1."""
+    from ftcontrol.experiments.runner import run_scenario
+    from ftcontrol.sim.scenario import default_scenario_path, load_scenario
+
+    sc = load_scenario(default_scenario_path())
+    on: list[float] = []
+    off: list[float] = []
+    with tempfile.TemporaryDirectory() as tmp:
+        run_scenario(sc, out_dir=Path(tmp) / "warm", log=True)  # imports, caches
+        for k in range(repeats):
+            for log, acc in ((True, on), (False, off)):
+                t0 = time.perf_counter()
+                run_scenario(sc, out_dir=Path(tmp) / f"{k}-{log}", log=log)
+                acc.append(time.perf_counter() - t0)
+    a, b = statistics.median(on), statistics.median(off)
+    return {"log_on_s": a, "log_off_s": b, "overhead": a / b - 1.0, "on_all_s": on, "off_all_s": off}
+
+
+_FIRST_STEP = """
+import sys, time
+from ftcontrol import cli  # what the ftcontrol script imports
+from ftcontrol.sim.scenario import default_scenario_path, load_scenario
+from ftcontrol.sim.simulation import build_simulation
+
+def stop(t):
+    print("FIRST_STEP", time.time(), flush=True)
+    raise KeyboardInterrupt
+
+build_simulation(load_scenario(default_scenario_path())).run(progress=stop)
+"""
+
+
+def startup(repeats: int) -> dict[str, Any]:
+    """Seconds from starting a fresh interpreter (as the ``ftcontrol`` script does) until the
+    first control step of the default scenario has run: import, scenario load, build
+    (model, kinematics, start configuration, controller) and one control step."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    ts: list[float] = []
+    for _ in range(repeats):
+        t0 = time.time()
+        out = subprocess.run([sys.executable, "-c", _FIRST_STEP], capture_output=True, text=True, env=env, check=True)
+        stamp = next(float(ln.split()[1]) for ln in out.stdout.splitlines() if ln.startswith("FIRST_STEP"))
+        ts.append(stamp - t0)
+    return {"median_s": statistics.median(ts), "all_s": ts}
+
+
+def campaign(workers: tuple[int, ...], times: str, backend: str = "local") -> dict[str, Any]:
+    """Cells per second executing the iiwa position campaign's cells (min-norm and
+    relative-maximin, every joint, ``times`` failure times) with each worker count; the
+    rows must be identical for every worker count."""
+    from ftcontrol.experiments.campaign import execute_local, resolve_campaign
+    from ftcontrol.experiments.campaign.execution import execute_ray
+
+    scenario = ROOT / "scenarios" / "campaign_iiwa.toml"
+    out: dict[str, Any] = {}
+    first_rows: list[Any] | None = None
+    with tempfile.TemporaryDirectory() as tmp:
+        for w in workers:
+            plan = resolve_campaign(scenario, strategies="min-norm,relative-maximin", times=times, out_dir=Path(tmp) / f"w{w}", quiet=True)
+            rows: list[dict[str, Any]] = []
+            t0 = time.perf_counter()
+            if backend == "ray":
+                execute_ray(str(plan.scenario_path), list(plan.cells), w, None, rows.append)
+            else:
+                execute_local(str(plan.scenario_path), list(plan.cells), w, rows.append)
+            dt = time.perf_counter() - t0
+            if any(r.get("error") for r in rows):
+                raise RuntimeError(f"campaign cells failed: {[r['error'] for r in rows if r.get('error')][:1]}")
+            key = sorted((_row_key(r) for r in rows), key=repr)
+            if first_rows is None:
+                first_rows = key
+            out[str(w)] = {"cells": len(rows), "seconds": dt, "cells_per_s": len(rows) / dt, "rows_identical": key == first_rows}
+    return out
+
+
+def _row_key(row: dict[str, Any]) -> list[tuple[str, str]]:
+    """A row without its timing fields, as comparable text (floats by ``repr``: bit-exact)."""
+    return sorted((k, repr(v)) for k, v in row.items() if "wall" not in k and "time_s" not in k and k != "realtime_factor")

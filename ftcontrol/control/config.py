@@ -17,10 +17,20 @@ from ftcontrol.control.strategies.registry import get_strategy
 from ftcontrol.errors import InputError
 from ftcontrol.validation import first_error
 
-__all__ = ["SOLVERS", "ConfigError", "ControllerConfig"]
+__all__ = ["SOLVERS", "ConfigError", "ControllerConfig", "valid_solvers"]
 
 SOLVERS: tuple[str, ...] = ("daqp", "osqp")
-"""The QP backends the controller knows (``daqp`` is the default)."""
+"""The QP backends the controller has tuned paths for (``daqp`` is the default, called
+directly on the fast path; ``osqp`` is kept warm across steps). Any other backend that
+qpsolvers finds installed (``qpsolvers.available_solvers``) is accepted too and called
+through qpsolvers with its default settings."""
+
+
+def valid_solvers() -> tuple[str, ...]:
+    """:data:`SOLVERS` and every other qpsolvers backend installed here."""
+    import qpsolvers
+
+    return SOLVERS + tuple(sorted(set(qpsolvers.available_solvers) - set(SOLVERS)))
 
 
 class ConfigError(InputError):
@@ -34,9 +44,10 @@ class ControllerConfig(BaseModel):
         strategy: redundancy-resolution strategy name (see
             :data:`ftcontrol.control.strategies.STRATEGIES`).
         rate: control rate in Hz (> 0).
-        solver: QP backend: ``daqp`` (default, dense active set, through qpsolvers) or
+        solver: QP backend: ``daqp`` (default, dense active set, called directly),
             ``osqp`` (one :class:`~ftcontrol.control.solvers.WarmOSQP` solver kept warm
-            across steps: factorisation and iterates reused).
+            across steps: factorisation and iterates reused), or any other backend
+            qpsolvers finds installed (through qpsolvers).
         position_gain: ``K_p`` in 1/s on the position error (>= 0).
         orientation_gain: ``K_o`` in 1/s on the orientation error (>= 0).
         gain: ``k``, secondary-objective gain (rad/s per unit gradient, >= 0).
@@ -94,8 +105,9 @@ class ControllerConfig(BaseModel):
     @field_validator("solver")
     @classmethod
     def _solver(cls, v: str) -> str:
-        if v not in SOLVERS:
-            raise ValueError(f"unknown solver {v!r}; valid: {', '.join(SOLVERS)}")
+        valid = valid_solvers()
+        if v not in valid:
+            raise ValueError(f"unknown solver {v!r}; valid (installed): {', '.join(valid)}")
         return v
 
     @field_validator("weights")

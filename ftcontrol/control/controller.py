@@ -33,8 +33,9 @@ from numpy.typing import NDArray
 from ftcontrol.control.config import ControllerConfig
 from ftcontrol.control.limits import FloorLimit, JointBoxLimit, Limit, WorkingJoints, combine_constraints
 from ftcontrol.control.problem import build_control_problem, build_slack_problem
-from ftcontrol.control.solvers import WarmOSQP, solve_control_problem
+from ftcontrol.control.solvers import WarmOSQP, solve_control_problem, solve_daqp
 from ftcontrol.control.strategies import StrategyContext, StrategyTerms, make_strategy
+from ftcontrol.core import fast
 from ftcontrol.core.gradients import GradientLike, LazyGradient
 from ftcontrol.core.kinematics import ArmKinematics
 from ftcontrol.core.measures import FaultTolerance, fault_tolerance
@@ -90,6 +91,11 @@ class FaultTolerantController:
         velocity_limits: ``(n,)`` joint speed limits (rad/s).
         extra_limits: more limits (objects with the :class:`~ftcontrol.control.limits.Limit`
             methods) added to the joint box and the floor.
+        reference: use the plain numpy references everywhere (kinematic Hessian,
+            :class:`~ftcontrol.core.gradients.LazyGradient`, qpsolvers) instead of the fast
+            path (compiled kernels of :mod:`ftcontrol.core.fast`, DAQP called directly for
+            the default solver). The fast path is tested equal to it; it is also what runs
+            when numba is not installed.
 
     Attributes:
         limits: every limit the controller adds up: the joint box, the floor (when the
@@ -102,6 +108,7 @@ class FaultTolerantController:
     config: ControllerConfig
     velocity_limits: FloatArray
     extra_limits: Sequence[Limit] = ()
+    reference: bool = False
     working: NDArray[np.bool_] = field(init=False)
     slack_solves: int = field(default=0, init=False)
 
@@ -122,6 +129,8 @@ class FaultTolerantController:
             else None
         )
         self.limits: list[Limit] = [box, *([floor] if floor is not None else []), *self.extra_limits]
+        self._fast = fast.AVAILABLE and not self.reference
+        self._solve = solve_daqp if self._fast and self.config.solver == "daqp" else None
         self._v6 = np.zeros(6)
         self._quat = np.empty(4)
         self._structural_cache: dict[bytes, tuple[int, ...]] = {}
@@ -169,6 +178,26 @@ class FaultTolerantController:
         ori = math.sqrt(e_o @ e_o) if self.kinematics.task.has_orientation else float("nan")
         return v, math.sqrt(e_p @ e_p), ori
 
+    def _measures_and_terms(self, J6: FloatArray) -> tuple[FloatArray, FaultTolerance, StrategyTerms]:
+        """Task Jacobian of the working joints, its measures and the strategy's QP terms
+        (compiled kernels unless :attr:`reference`)."""
+        kin, cfg, idx = self.kinematics, self.config, self._idx
+        strat = self.strategy
+        gradient = strat.uses_gradient and idx.size > kin.m
+        if gradient and self._fast:
+            J_all, H_all = fast.task_jacobian_hessian(J6, kin._rows, kin._row_scale, kin._ancestor)
+        else:
+            J_all = J6[kin._row_sel] * kin._row_scale_j
+        J = J_all if self._full else J_all[:, idx]
+        if not gradient:
+            return J, fault_tolerance(J), StrategyTerms(np.zeros(idx.size))
+        if not self._fast:
+            H_all = kin.task_hessian(J6)
+        H = H_all if self._full else H_all[idx][:, :, idx]
+        grad: GradientLike = fast.FastGradient(J, H) if self._fast else LazyGradient(J, H)
+        ctx = StrategyContext(grad, cfg.dt, cfg.gain, cfg.softmin_beta, self._weights_w, self._protect, cfg.secondary_speed, H)
+        return J, grad.measures, strat.qp_terms(ctx)
+
     def step(
         self,
         data: mujoco.MjData,
@@ -189,22 +218,8 @@ class FaultTolerantController:
             data.site_xpos[kin.site_id], quat, target_pos, target_quat, target_vel, target_angvel
         )
 
-        J6 = kin.spatial_jacobian(data)
-        J_all = J6[kin._row_sel] * kin._row_scale_j
-        J = J_all if self._full else J_all[:, idx]
-        strat = self.strategy
-        grad: GradientLike | None = None
+        J, ft, terms = self._measures_and_terms(kin.spatial_jacobian(data))
         protect = self._protect
-        if strat.uses_gradient and idx.size > kin.m:
-            H_all = kin.task_hessian(J6)
-            H = H_all if self._full else H_all[idx][:, :, idx]
-            grad = LazyGradient(J, H)
-            ctx = StrategyContext(grad, dt, cfg.gain, cfg.softmin_beta, self._weights_w, protect, cfg.secondary_speed, H)
-            terms = strat.qp_terms(ctx)
-            ft = grad.measures
-        else:
-            ft = fault_tolerance(J)
-            terms = StrategyTerms(np.zeros(idx.size))
 
         lb, ub, G_lim, h_lim = combine_constraints([lim.compute_constraint(data, dt) for lim in self.limits], idx.size)
 
@@ -214,6 +229,8 @@ class FaultTolerantController:
             prob = build_control_problem(J, v, lb, ub, terms, dt, G_lim, h_lim)
             if cfg.solver == "osqp":
                 x = self._osqp_task.solve(prob)
+            elif self._solve is not None:
+                x = self._solve(prob)
             else:
                 x = solve_control_problem(prob, cfg.solver)
             if x is not None:
@@ -224,7 +241,10 @@ class FaultTolerantController:
             slack = True
             self.slack_solves += 1
             prob = build_slack_problem(J, v, lb, ub, cfg.slack_weight, cfg.damping, G_lim, h_lim)
-            x = self._osqp_slack.solve(prob) if cfg.solver == "osqp" else solve_control_problem(prob, cfg.solver)
+            if cfg.solver == "osqp":
+                x = self._osqp_slack.solve(prob)
+            else:
+                x = self._solve(prob) if self._solve is not None else solve_control_problem(prob, cfg.solver)
             if x is None and cfg.solver == "osqp":
                 x = solve_control_problem(prob, "daqp")
             if x is None:

@@ -13,7 +13,7 @@ from numpy.typing import NDArray
 
 from ftcontrol.control.problem import ControlProblem
 
-__all__ = ["WarmOSQP", "solve_control_problem"]
+__all__ = ["WarmOSQP", "solve_control_problem", "solve_daqp"]
 
 FloatArray = NDArray[np.float64]
 
@@ -47,6 +47,46 @@ def solve_control_problem(
     if not sol.found or sol.x is None or not np.all(np.isfinite(sol.x)):
         return None
     return np.asarray(sol.x, dtype=np.float64)
+
+
+_DAQP_INF = 1e30  # qpsolvers' stand-in for a missing bound
+
+
+def solve_daqp(problem: ControlProblem) -> FloatArray | None:
+    """Solve with DAQP called directly: the arrays qpsolvers would pass (box rows first,
+    then ``G``, then ``A`` with sense 5 = equality), without its per-call problem object,
+    checks and conversions. Same input to the same solver call, so the same solution, bit
+    for bit, as ``solve_control_problem(problem, "daqp")`` (the reference, tested)."""
+    import daqp
+
+    n = problem.q.size
+    G, A = problem.G, problem.A
+    mineq = 0 if G is None else G.shape[0]
+    meq = 0 if A is None else A.shape[0]
+    ms = problem.lb.size
+    mtot = ms + mineq + meq
+    bupper = np.empty(mtot)
+    blower = np.full(mtot, -_DAQP_INF)
+    bupper[:ms] = problem.ub
+    blower[:ms] = problem.lb
+    Atot = np.empty((mineq + meq, n))
+    if mineq:
+        assert G is not None and problem.h is not None
+        Atot[:mineq] = G
+        bupper[ms : ms + mineq] = problem.h
+    if meq:
+        assert A is not None and problem.b is not None
+        Atot[mineq:] = A
+        bupper[ms + mineq :] = problem.b
+    sense = np.zeros(mtot, dtype=np.intc)
+    sense[ms + mineq :] = 5
+    try:
+        x, _, exitflag, _ = daqp.solve(problem.P, problem.q, Atot, bupper, blower, sense, primal_start=None)
+    except Exception:  # solver-side failure counts as "no solution"
+        return None
+    if exitflag <= 0 or x is None or not np.all(np.isfinite(x)):
+        return None
+    return np.asarray(x, dtype=np.float64)
 
 
 class WarmOSQP:

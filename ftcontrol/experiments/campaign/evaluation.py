@@ -1,0 +1,150 @@
+"""``report.json``: which strategy keeps the task alive after a failure, with statistics a
+reviewer accepts (see :mod:`ftcontrol.experiments.campaign.statistics`).
+
+For every strategy, over its failure cells (rows with a failed joint):
+
+* ``completed``/``completion_rate``/``ci95``: cells whose task held after the failure
+  (``task_completed``), with the Wilson 95 % interval; the same for ``recovered``
+  (``task_recovered``: within tolerance once ``recovery_window`` has passed) where rows
+  carry it;
+* ``pairs``: every two strategies paired on their common cells (same failed joints, failure
+  time, seed and task), ``a_only``/``b_only`` the cells only one of them completes and the
+  exact McNemar ``mcnemar_p``; a difference is called significant when ``p < 0.05``;
+* ``tolerance_curve``: the completion rate as a function of the position tolerance, 0.5 mm to
+  50 mm, from the post-failure maximum position error (and, where rows carry it, the
+  post-recovery one); for pose tasks the orientation tolerance stays as in the scenario.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections import defaultdict
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from ftcontrol.experiments.campaign.statistics import DEFAULT_TOLERANCES, completion_curve, mcnemar_exact_p, wilson_interval
+from ftcontrol.experiments.campaign.store import flag, num
+
+__all__ = ["REPORT_JSON_FORMAT", "SIGNIFICANCE", "campaign_evaluation", "significance_lines", "write_tolerance_plot"]
+
+Row = dict[str, str]
+
+REPORT_JSON_FORMAT = "ftcontrol.campaign-report/1"
+SIGNIFICANCE = 0.05
+"""A paired difference is called significant when the exact McNemar p is below this."""
+
+
+def _pair_key(r: Row) -> str:
+    """The cell a row belongs to, without its strategy (cell ids are ``strategy|rest``)."""
+    return r["cell_id"].split("|", 1)[1]
+
+
+def _rate(k: int, n: int) -> dict[str, Any]:
+    lo, hi = wilson_interval(k, n) if n else (math.nan, math.nan)
+    return {"rate": k / n if n else None, "ci95": [lo, hi] if n else None}
+
+
+def _orientation_ok(r: Row) -> bool:
+    """Orientation within tolerance after the failure (True for tasks without orientation)."""
+    tol = num(r.get("orientation_tolerance"))
+    mo = num(r.get("post_max_orientation"))
+    return not math.isfinite(tol) or not r.get("post_max_orientation") or (math.isfinite(mo) and mo <= tol)
+
+
+def _strategy_entry(rows: Sequence[Row]) -> dict[str, Any]:
+    n = len(rows)
+    done = sum(flag(r["task_completed"]) for r in rows)
+    c = _rate(done, n)
+    entry: dict[str, Any] = {"failure_cells": n, "completed": done, "completion_rate": c["rate"], "ci95": c["ci95"]}
+    if rows and "task_recovered" in rows[0]:
+        rec = sum(flag(r["task_recovered"]) for r in rows)
+        rr = _rate(rec, n)
+        entry.update(recovered=rec, recovery_rate=rr["rate"], recovery_ci95=rr["ci95"])
+    return entry
+
+
+def _pairs(by: dict[str, dict[str, Row]]) -> list[dict[str, Any]]:
+    out = []
+    for a, b in itertools.combinations(sorted(by), 2):
+        common = sorted(set(by[a]) & set(by[b]))
+        a_only = sum(flag(by[a][k]["task_completed"]) and not flag(by[b][k]["task_completed"]) for k in common)
+        b_only = sum(flag(by[b][k]["task_completed"]) and not flag(by[a][k]["task_completed"]) for k in common)
+        p = mcnemar_exact_p(a_only, b_only)
+        out.append({"a": a, "b": b, "cells": len(common), "a_only": a_only, "b_only": b_only, "mcnemar_p": p,
+                    "significant": p < SIGNIFICANCE})
+    return out
+
+
+def _curve(by: dict[str, dict[str, Row]], column: str, tolerances: Sequence[float]) -> dict[str, list[float]]:
+    curves = {}
+    for s, cells in sorted(by.items()):
+        errs = [num(r.get(column)) if _orientation_ok(r) else None for r in cells.values()]
+        curves[s] = completion_curve(errs, tolerances)
+    return curves
+
+
+def campaign_evaluation(rows: Sequence[Row], tolerances: Sequence[float] = DEFAULT_TOLERANCES) -> dict[str, Any]:
+    """The ``report.json`` object of a campaign's result rows (module docstring)."""
+    fail = [r for r in rows if r.get("failed_joints") and not r.get("error")]
+    by: dict[str, dict[str, Row]] = defaultdict(dict)
+    for r in fail:
+        by[r["strategy"]][_pair_key(r)] = r
+    report: dict[str, Any] = {
+        "format": REPORT_JSON_FORMAT,
+        "significance_level": SIGNIFICANCE,
+        "strategies": {s: _strategy_entry(list(cells.values())) for s, cells in sorted(by.items())},
+        "pairs": _pairs(by),
+        "tolerance_curve": {"tolerances_m": list(tolerances), "post_failure": _curve(by, "post_max_position", tolerances)},
+    }
+    if fail and "post_recovery_max_position" in fail[0]:
+        report["tolerance_curve"]["post_recovery"] = _curve(by, "post_recovery_max_position", tolerances)
+    return report
+
+
+def significance_lines(report: dict[str, Any]) -> list[str]:
+    """Markdown bullets: each pair of strategies, whether its difference is significant."""
+    lines = []
+    for p in sorted(report["pairs"], key=lambda x: x["mcnemar_p"]):
+        a, b = p["a"], p["b"]
+        if p["a_only"] + p["b_only"] == 0:
+            lines.append(f"- {a} vs {b}: identical outcome on all {p['cells']} common cells (no discordant cell): no difference.")
+            continue
+        better = a if p["a_only"] > p["b_only"] else b
+        verdict = "significant" if p["significant"] else "**not** significant"
+        lines.append(
+            f"- {a} vs {b}: {p['a_only']} cells only {a} completes, {p['b_only']} only {b} (of {p['cells']}); "
+            f"exact McNemar p = {p['mcnemar_p']:.3g}: {better}'s advantage is {verdict} at {SIGNIFICANCE}."
+        )
+    return lines
+
+
+def write_tolerance_plot(report: dict[str, Any], path: Path, title: str, tolerance_m: float | None = None) -> Path:
+    """The tolerance curve as a PNG: one line per strategy (distinct styles), completion rate
+    against the position tolerance (mm, logarithmic), the scenario's tolerance marked."""
+    from matplotlib.figure import Figure
+
+    from ftcontrol.io.atomic import atomic_path
+
+    tol_mm = [t * 1e3 for t in report["tolerance_curve"]["tolerances_m"]]
+    curves = report["tolerance_curve"].get("post_recovery") or report["tolerance_curve"]["post_failure"]
+    fig = Figure(figsize=(7.5, 4.5), layout="constrained")
+    ax = fig.add_subplot()
+    styles = ["-", "--", "-.", ":"]
+    markers = ["o", "s", "^", "D", "v", "P", "X", "*", "h"]
+    for i, (s, ys) in enumerate(sorted(curves.items())):
+        ax.plot(tol_mm, [100 * y for y in ys], linestyle=styles[i % len(styles)], marker=markers[i % len(markers)],
+                markersize=4, label=s)
+    ax.set_xscale("log")
+    ax.set_xlabel("position tolerance (mm)")
+    ax.set_ylabel("failure cells completed (%)")
+    which = "post-recovery" if report["tolerance_curve"].get("post_recovery") else "post-failure"
+    ax.set_title(f"{title}: completion vs tolerance ({which} max error)", fontsize=10)
+    if tolerance_m is not None:
+        ax.axvline(tolerance_m * 1e3, color="0.4", linewidth=0.9, linestyle=":", label=f"scenario tolerance {tolerance_m * 1e3:g} mm")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8, loc="lower right")
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=120)
+    return path

@@ -18,8 +18,9 @@ from typing import Any
 import numpy as np
 
 from ftcontrol.errors import DimensionError, InputError
+from ftcontrol.io.analysis import analyze_report, print_analysis, print_summary
 
-__all__ = ["main", "build_parser"]
+__all__ = ["main", "build_parser", "analyze_report", "print_summary"]
 
 
 class _Parser(argparse.ArgumentParser):
@@ -58,107 +59,55 @@ def _parse_q(text: str, n: int, names: Sequence[str]) -> np.ndarray:
     return q
 
 
-def analyze_report(
-    J: np.ndarray, joint_names: Sequence[str], *, failures: int = 1, scale: float | None = None, extra: dict[str, Any] | None = None
-) -> dict[str, Any]:
-    """The ``ftcontrol analyze --json`` object for Jacobian ``J`` (see the README)."""
-    from ftcontrol.core.measures import all_set_relative_manipulability, fault_tolerance, intolerant_joints, worst_case_set
+def _model_report(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
+    """The report of ``analyze MODEL.xml`` and a hint about the task (empty if none)."""
+    from ftcontrol.core.kinematics import ArmKinematics, load_model
+    from ftcontrol.io.analysis import TASK_TEXT, declared_task
+    from ftcontrol.resources import resolve_model
 
-    ft = fault_tolerance(J)
-    m, n = J.shape
-    if failures < 1 or failures > n:
-        raise InputError(f"must be in 1..{n}, got {failures}", field="--failures")
-    rep: dict[str, Any] = {
-        "m": m,
-        "n": n,
-        "joints": list(joint_names),
-        "w": ft.w,
-        "r": ft.r.tolist(),
-        "w_reduced": ft.w_reduced.tolist(),
-        "min_r": ft.min_r,
-        "min_w_reduced": ft.min_w_reduced,
-        "singular_values": ft.singular_values.tolist(),
-        "rank": ft.rank,
-        "redundancy": ft.redundancy,
-        "intolerant": [joint_names[i] for i in intolerant_joints(ft.r)],
-        "scale": scale,
-    }
-    if extra:
-        rep.update(extra)
-    if failures >= 2:
-        sets = all_set_relative_manipulability(ft, failures)
-        rep["sets"] = [{"joints": [joint_names[i] for i in F], "r": r, "w": r * ft.w} for F, r in sets.items()]
-        ws = worst_case_set(ft, failures)
-        rep["worst_set"] = {"joints": [joint_names[i] for i in ws.joints], "r": ws.r, "w": ws.w}
-    return rep
-
-
-def _print_analysis(rep: dict[str, Any]) -> None:
-    from rich.console import Console
-    from rich.table import Table
-
-    con = Console()
-    head = f"m = {rep['m']} task rows, n = {rep['n']} joints, rank {rep['rank']}, redundancy {rep['redundancy']}"
-    if rep.get("scale") is not None:
-        head += f", linear rows scaled by 1/L, L = {rep['scale']:.4g} m"
-    con.print(head)
-    if "task" in rep:
-        con.print(f"model {rep.get('model')}, site {rep.get('site')}, task {rep['task']}")
-    con.print(f"w = {rep['w']:.6g}   min r_i = {rep['min_r']:.6g}   min w_i = {rep['min_w_reduced']:.6g}")
-    t = Table(title="single failures (joint i locked)")
-    t.add_column("joint")
-    t.add_column("r_i", justify="right")
-    t.add_column("w_i", justify="right")
-    t.add_column("")
-    for name, r, w in zip(rep["joints"], rep["r"], rep["w_reduced"]):
-        t.add_row(name, f"{r:.6f}", f"{w:.6g}", "[red]intolerant[/red]" if name in rep["intolerant"] else "")
-    con.print(t)
-    con.print("intolerant joints: " + (", ".join(rep["intolerant"]) or "none"))
-    if "sets" in rep:
-        k = len(rep["sets"][0]["joints"])
-        t2 = Table(title=f"{k}-joint failure sets")
-        t2.add_column("joints")
-        t2.add_column("r_F", justify="right")
-        t2.add_column("w_F", justify="right")
-        for s in rep["sets"]:
-            t2.add_row(",".join(s["joints"]), f"{s['r']:.6f}", f"{s['w']:.6g}")
-        con.print(t2)
-        ws = rep["worst_set"]
-        con.print(f"worst set: {','.join(ws['joints'])}  r_F = {ws['r']:.6f}")
+    args.model = str(resolve_model(args.model))  # a path, or a shipped model's name (kuka_iiwa14.xml)
+    model = load_model(args.model)
+    if args.scale is not None and not (math.isfinite(args.scale) and args.scale > 0):
+        raise InputError(f"must be a positive length in metres, got {args.scale}", field="--scale")
+    declared = declared_task(model)
+    task = args.task or declared or "pose"
+    try:
+        kin = ArmKinematics(model, args.site, task, args.scale)
+    except InputError as exc:
+        src = f"{args.model} (custom text {TASK_TEXT})" if args.task is None and declared else args.model
+        raise type(exc)(exc.detail, source=src, field=exc.field) from None
+    if args.q is None:
+        q = model.key_qpos[0][kin.qpos_ids] if model.nkey else model.qpos0[kin.qpos_ids]
+    else:
+        q = _parse_q(args.q, kin.n, kin.joint_names)
+    st = kin.evaluate(q, hessian=False)
+    rep = analyze_report(
+        st.J, kin.joint_names, failures=args.failures, scale=kin.scale,
+        extra={"model": str(args.model), "site": args.site, "task": str(kin.task), "q": [float(x) for x in q]},
+    )
+    hint = ""
+    if args.task is None:
+        hint = (f"task {task}, declared by the model" if declared else
+                "task pose (6 rows; the model declares no task): use --task position or planar-xy for an arm that cannot orient")
+        if not declared and rep["rank"] < rep["m"] and kin.n < rep["m"]:
+            hint += f"; this arm has {kin.n} joints for {rep['m']} task rows"
+    return rep, hint
 
 
 def cmd_analyze(args: argparse.Namespace) -> int:
     if (args.model is None) == (args.jacobian is None):
         raise InputError("give either a MODEL.xml or --jacobian \"...\" (not both)", field="analyze")
+    hint = ""
     if args.jacobian is not None:
         J = _parse_matrix(args.jacobian)
         names = [f"j{i + 1}" for i in range(J.shape[1])]
         rep = analyze_report(J, names, failures=args.failures)
     else:
-        from ftcontrol.core.kinematics import ArmKinematics, load_model
-        from ftcontrol.resources import resolve_model
-
-        args.model = str(resolve_model(args.model))  # a path, or a shipped model's name (kuka_iiwa14.xml)
-        model = load_model(args.model)
-        if args.scale is not None and not (math.isfinite(args.scale) and args.scale > 0):
-            raise InputError(f"must be a positive length in metres, got {args.scale}", field="--scale")
-        try:
-            kin = ArmKinematics(model, args.site, args.task, args.scale)
-        except InputError as exc:
-            raise type(exc)(exc.detail, source=args.model, field=exc.field) from None
-        if args.q is None:
-            q = model.key_qpos[0][kin.qpos_ids] if model.nkey else model.qpos0[kin.qpos_ids]
-        else:
-            q = _parse_q(args.q, kin.n, kin.joint_names)
-        st = kin.evaluate(q, hessian=False)
-        rep = analyze_report(
-            st.J, kin.joint_names, failures=args.failures, scale=kin.scale,
-            extra={"model": str(args.model), "site": args.site, "task": str(kin.task), "q": [float(x) for x in q]},
-        )
+        rep, hint = _model_report(args)
     if args.json:
         print(json.dumps(rep))
     else:
-        _print_analysis(rep)
+        print_analysis(rep, task_hint=hint)
     return 0
 
 
@@ -168,48 +117,6 @@ def _resolve_scenario_path(arg: str | None) -> Path:
     from ftcontrol.resources import resolve_scenario
 
     return resolve_scenario(arg)
-
-
-def _fmt(x: Any, unit: str = "", scale: float = 1.0, digits: int = 3) -> str:
-    if x is None:
-        return "-"
-    if isinstance(x, bool):
-        return "yes" if x else "no"
-    return f"{x * scale:.{digits}f}{unit}"
-
-
-def print_summary(s: dict[str, Any]) -> None:
-    """Short human-readable summary of one run."""
-    from rich.console import Console
-
-    con = Console()
-    pre, post = s["tracking"]["pre_failure"], s["tracking"]["post_failure"]
-    con.print(f"[bold]{s['scenario']}[/bold]  strategy [cyan]{s['strategy']}[/cyan]  ({s['task']} task, {len(s['joints'])} joints)")
-    for f in s["failures"]:
-        con.print(
-            f"  failure: {f['joint']} locked at t = {f['time']:.3f} s (detected {f['detected_time']:.3f} s) at "
-            f"{f['locked_angle']:.4f} rad; r = {_fmt(f['r_at_failure'])}, w_i = {_fmt(f['w_at_failure'], digits=4)}"
-        )
-    con.print(
-        f"  tracking pre-failure: rms {_fmt(pre['rms_position'], ' mm', 1e3, 2)}, max {_fmt(pre['max_position'], ' mm', 1e3, 2)}"
-        + (f", orientation max {_fmt(pre['max_orientation'], ' mrad', 1e3, 2)}" if pre["max_orientation"] is not None else "")
-    )
-    if s["failures"]:
-        con.print(
-            f"  tracking post-failure: rms {_fmt(post['rms_position'], ' mm', 1e3, 2)}, max {_fmt(post['max_position'], ' mm', 1e3, 2)}"
-            + (f", orientation max {_fmt(post['max_orientation'], ' mrad', 1e3, 2)}" if post["max_orientation"] is not None else "")
-        )
-    con.print(
-        f"  task completed: {_fmt(s['task_completed'])} (tolerance {s['tolerance'] * 1e3:.1f} mm)   "
-        f"min r pre-failure {_fmt(s['min_r_pre_failure'])}"
-        + (f", at failure {_fmt(s['min_r_at_failure'])}" if s.get("min_r_at_failure") is not None else "")
-        + f"   final min r {_fmt(s['final_min_r'])}   final w {_fmt(s['final_w'], digits=4)}"
-    )
-    con.print(
-        f"  slack solves {s['slack_solves']}, steps at a joint limit {s['joint_limit_steps']}, locked drift "
-        f"{_fmt(s['locked_drift_max'], ' mrad', 1e3, 3)}; {s['sim_time']:.2f} s simulated in {s['wall_time']:.2f} s "
-        f"({_fmt(s['realtime_factor'], 'x real time', digits=1)})"
-    )
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -311,7 +218,8 @@ def _add_analyze(sub: Any) -> None:
     a.add_argument("--jacobian", help='raw matrix, rows separated by ";", e.g. "1,0,-1,0;0,1,0,-1"')
     a.add_argument("--site", default="ee", help="end-effector site (default: ee)")
     a.add_argument("--q", help="joint angles q1,q2,... in rad (default: first keyframe, else qpos0)")
-    a.add_argument("--task", default="pose", help="pose | position | planar-xy | rows like x,y,rz (default: pose)")
+    a.add_argument("--task", help="pose | position | planar-xy | rows like x,y,rz (default: the model's declared "
+                   "task, custom text ftcontrol_task, else pose)")
     a.add_argument("--scale", type=float, help="length L (m) dividing the linear rows (default: the arm's reach)")
     a.add_argument("--failures", type=int, default=1, metavar="K", help="also report every K-joint failure set (K >= 2)")
     a.add_argument("--json", action="store_true", help="print one JSON object")

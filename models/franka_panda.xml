@@ -23,6 +23,7 @@
   </default>
   <custom>
     <numeric name="velocity_limits" size="7" data="2.175 2.175 2.175 2.175 2.61 2.61 2.61"/>
+    <text name="ftcontrol_task" data="pose"/>  <!-- the natural task (read by ftcontrol analyze) -->
   </custom>
   <worldbody>
     <light name="top" pos="0 0 3" dir="0 0 -1" directional="true"/>

@@ -24,6 +24,7 @@
   </default>
   <custom>
     <numeric name="velocity_limits" size="7" data="1.48353 1.48353 1.745329 1.308997 2.268928 2.356194 2.356194"/>
+    <text name="ftcontrol_task" data="pose"/>  <!-- the natural task (read by ftcontrol analyze) -->
   </custom>
   <worldbody>
     <light name="top" pos="0 0 3" dir="0 0 -1" directional="true"/>

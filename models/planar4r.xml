@@ -14,6 +14,7 @@
   </default>
   <custom>
     <numeric name="velocity_limits" size="4" data="2.0 2.0 2.0 2.0"/>
+    <text name="ftcontrol_task" data="planar-xy"/>  <!-- the natural task (read by ftcontrol analyze) -->
   </custom>
   <worldbody>
     <light name="top" pos="2.0 0 6" dir="0 0 -1" directional="true"/>

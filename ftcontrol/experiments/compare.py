@@ -32,8 +32,9 @@ from typing import Any
 import numpy as np
 
 from ftcontrol.errors import InputError
+from ftcontrol.experiments.compare_plots import FailureMark, print_compare_table, write_plots
 from ftcontrol.experiments.strategy_choice import parse_strategies, resolve_strategies
-from ftcontrol.io.atomic import atomic_path, atomic_write_text
+from ftcontrol.io.atomic import atomic_write_text
 from ftcontrol.io.summary import csv_value
 from ftcontrol.sim.scenario import Scenario
 from ftcontrol.sim.simulation import build_simulation
@@ -128,67 +129,6 @@ def _write_tables(out_dir: Path, rows: list[dict[str, Any]], title: str) -> tupl
     return csv_path, md_path
 
 
-def _print_table(rows: list[dict[str, Any]], title: str) -> None:
-    from rich.console import Console
-    from rich.table import Table
-
-    t = Table(title=title)
-    for k, h in COLUMNS:
-        t.add_column(h, justify="left" if k == "strategy" else "right")
-    for r in rows:
-        t.add_row(*[_cell(r[k]) for k, _ in COLUMNS])
-    con = Console()
-    if not con.is_terminal:
-        con = Console(width=220)
-    con.print(t)
-
-
-# ---------------------------------------------------------------------------- plots
-def _plot(
-    path: Path,
-    series: dict[str, dict[str, np.ndarray]],
-    failures: list[tuple[str, float]],
-    panels: list[tuple[str, str, float]],
-    title: str,
-) -> Path:
-    """One PNG: ``panels`` = [(series key, y label, scale)], one line per strategy."""
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(9, 3.6 * len(panels)))
-    axes = fig.subplots(len(panels), 1, sharex=True, squeeze=False)
-    for ax, (key, ylabel, scale) in zip(axes[:, 0], panels):
-        for strat, s in series.items():
-            ax.plot(s["t"], s[key] * scale, label=strat, lw=1.3)
-        for joint, tf in failures:
-            ax.axvline(tf, color="k", ls="--", lw=1.0)
-            ax.annotate(f"{joint} locks", xy=(tf, 1.0), xycoords=("data", "axes fraction"), xytext=(3, -12),
-                        textcoords="offset points", fontsize=8)
-        ax.set_ylabel(ylabel)
-        ax.grid(True, alpha=0.3)
-    axes[-1, 0].set_xlabel("simulated time t (s)")
-    axes[0, 0].set_title(title)
-    axes[0, 0].legend(fontsize=8, loc="best")
-    fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110)
-    return path
-
-
-def _write_plots(out_dir: Path, series: dict[str, dict[str, np.ndarray]], failures: list[tuple[str, float]], name: str,
-                 has_orientation: bool) -> list[Path]:
-    paths = [
-        _plot(out_dir / "min_r.png", series, failures, [("min_r", "min_i r_i (-)", 1.0)],
-              f"{name}: worst-case relative manipulability min_i r_i"),
-        _plot(out_dir / "w.png", series, failures, [("w", "w = sqrt(det(J J^T)) (-, scaled task)", 1.0)],
-              f"{name}: manipulability w of the working joints"),
-    ]
-    panels = [("pos_err", "position error (mm)", 1e3)]
-    if has_orientation:
-        panels.append(("ori_err", "orientation error (mrad)", 1e3))
-    paths.append(_plot(out_dir / "tracking_error.png", series, failures, panels, f"{name}: tracking error"))
-    return paths
-
-
 # ---------------------------------------------------------------------------- running
 _Payload = tuple[dict[str, Any], str, str, str | None, bool, str]
 """(scenario data, source, strategy, output folder or None, log, recording name)."""
@@ -255,11 +195,11 @@ def compare_strategies(
     title = f"{scenario.display_name}: strategy comparison"
     _write_tables(out_dir, rows, title)
     first = results[names[0]][0]
-    failures = [(f["joint"], float(f["time"])) for f in first["failures"]]
+    failures = [FailureMark(f["joint"], float(f["time"]), float(f["detected_time"])) for f in first["failures"]]
     has_ori = any(np.any(np.isfinite(results[s][1]["ori_err"])) for s in names)
-    _write_plots(out_dir, {s: results[s][1] for s in names}, failures, scenario.display_name, has_ori)
+    write_plots(out_dir, {s: results[s][1] for s in names}, failures, scenario.display_name, has_ori)
     if show:
-        _print_table(rows, title)
+        print_compare_table(rows, title)
         print(f"wrote {out_dir / 'summary.csv'}, {out_dir / 'summary.md'}, min_r.png, w.png, tracking_error.png, "
               f"and <strategy>/summary.json in {out_dir}")
         if log:

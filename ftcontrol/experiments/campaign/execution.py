@@ -171,7 +171,8 @@ def _progress() -> Any:
             from rich.text import Text
 
             el = task.elapsed or 0.0
-            return Text(f"{task.completed / el:.2f} cells/s" if el > 0 else "- cells/s")
+            done = task.completed - task.fields.get("already", 0)  # this session's cells (a resume starts > 0)
+            return Text(f"{done / el:.2f} cells/s" if el > 0 and done > 0 else "- cells/s")
 
     return Progress(TextColumn("[bold]campaign"), BarColumn(), MofNCompleteColumn(), _Rate(""), TimeElapsedColumn(),
                     TextColumn("eta"), TimeRemainingColumn(), transient=False)
@@ -197,7 +198,7 @@ def _execute(plan: CampaignPlan, todo: list[Cell], workers: int, backend: str, a
         with _progress() as bar:
             if not show:
                 bar.disable = True
-            tid = bar.add_task("", total=total, completed=total - len(todo))
+            tid = bar.add_task("", total=total, completed=total - len(todo), already=total - len(todo))
 
             def on_row(row: dict[str, Any]) -> None:
                 writer.write(row)

@@ -160,7 +160,11 @@ def _compare_pair(a: str, b: str, by: dict[str, list[Row]], seeds: int) -> str:
 
 # ---------------------------------------------------------------------------- report
 def _fmt(x: float, digits: int = 3) -> str:
-    return "-" if x is None or not math.isfinite(x) else f"{x:.{digits}g}" if abs(x) < 1e-3 else f"{x:.{digits}f}"
+    if x is None or not math.isfinite(x):
+        return "-"
+    if abs(x) < 1e-12:  # round-off (e.g. 1.4e-17): reads as 0
+        return "0"
+    return f"{x:.{digits}g}" if abs(x) < 1e-3 else f"{x:.{digits}f}"
 
 
 
@@ -237,19 +241,23 @@ def _table_lines(table_rows: list[list[str]], ranking: list[str]) -> list[str]:
     ]
 
 
-def _print_table(title: str, table_rows: list[list[str]]) -> None:
-    from rich.console import Console
-    from rich.table import Table
+_SHORT: tuple[tuple[str, str], ...] = (
+    ("#", ""), ("strategy", ""), ("cells", "failure cells"), ("done", "completed after a failure"),
+    ("nom", "completed with no failure"), ("err50", "median post-failure max position error, mm"),
+    ("err95", "its 95th percentile, mm"), ("r_f50", "median failed-joint r_i at the failure"),
+    ("r_f min", "worst failed-joint r_i"), ("w_f min", "worst failed-joint w_i"),
+    ("r50", "median min_i r_i at the failure"), ("limit", "joint-limit steps"), ("slack", "slack solves"),
+)
+"""Short printed headers (and their legend) of :data:`REPORT_HEADINGS`, in order."""
 
-    con = Console()
-    if not con.is_terminal:
-        con = Console(width=200)
-    tab = Table(title=title)
-    for h in REPORT_HEADINGS:
-        tab.add_column(h, justify="left" if h == "strategy" else "right")
-    for tr in table_rows:
-        tab.add_row(*tr)
-    con.print(tab)
+
+def _print_table(title: str, table_rows: list[list[str]]) -> None:
+    """Print the per-strategy table in short-header column groups that fit the terminal."""
+    from ftcontrol.io.console import Column, print_table
+
+    cols = [Column(h, short, legend, fmt=str, key_column=h in ("rank", "strategy"))
+            for h, (short, legend) in zip(REPORT_HEADINGS, _SHORT)]
+    print_table(title, cols, [dict(zip(REPORT_HEADINGS, tr)) for tr in table_rows], note="full table: report.md")
 
 
 def write_report(out_dir: str | Path, *, show: bool = False) -> Path:

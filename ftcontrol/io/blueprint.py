@@ -1,16 +1,54 @@
-"""The Rerun blueprint (view layout) of a run recording and the timeline it uses."""
+"""The Rerun blueprint (view layout) of a run recording, its 3D camera, the failure marks on
+the time-series plots, and the timeline they use.
+
+* :func:`frame_points`: an orbit camera (:class:`Framing`) that frames a cloud of points
+  (the arm's bodies over the run and the target path), for any arm and any path.
+* :func:`make_blueprint`: the layout a recording opens on.
+* :func:`send_failure_marks`: a vertical line on every time-series plot at each failure's
+  time (legend ``<joint> locked``) and, when detection is delayed, at its detection
+  (``<joint> detected``); entities ``marks/<plot>/<joint>_locked`` / ``_detected``.
+"""
 
 from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+from typing import NamedTuple
 
 import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 from numpy.typing import NDArray
 
-__all__ = ["TIMELINE", "make_blueprint", "time_column"]
+__all__ = ["MARK_ENTITY_PATHS", "PLOTS", "TIMELINE", "Framing", "frame_points", "make_blueprint", "send_failure_marks",
+           "time_column"]
 
 TIMELINE = "sim_time"
 """Name of the (duration) timeline holding simulated time in seconds."""
+
+FOV_Y = math.radians(55.0)
+"""Vertical field of view of the viewer's 3D camera (Rerun's default)."""
+
+PLOTS: dict[str, tuple[str, ...]] = {
+    "r": ("/measures/r",),
+    "w": ("/measures/w", "/measures/min_r"),
+    "tracking": ("/tracking/position_error", "/tracking/orientation_error"),
+    "slack": ("/controller/slack",),
+    "q": ("/joints/q",),
+}
+"""Each time-series plot of the blueprint: the entities it shows (marks: ``marks/<plot>``)."""
+
+MARK_ENTITY_PATHS: dict[str, str] = {
+    "marks/<plot>/<joint>_locked": (
+        "SeriesLines over sim_time: a vertical line (two values at the failure time spanning the plot's data) "
+        "on each time-series plot (r, w, tracking, slack, q) at each failure"
+    ),
+    "marks/<plot>/<joint>_detected": "the same at the failure's detection, when it is later than the failure",
+}
+"""The entities written by :func:`send_failure_marks`."""
+
+_LOCK_COLOR = (230, 20, 20)
+_DETECT_COLOR = (255, 150, 40)
 
 
 def time_column(times: NDArray[np.float64]) -> rr.TimeColumn:
@@ -18,38 +56,125 @@ def time_column(times: NDArray[np.float64]) -> rr.TimeColumn:
     return rr.TimeColumn(TIMELINE, duration=np.asarray(times, dtype=np.float64))
 
 
-def make_blueprint(*, has_orientation: bool = True) -> rrb.Blueprint:
+class Framing(NamedTuple):
+    """An orbit camera of the 3D view (world frame, metres)."""
+
+    position: tuple[float, float, float]
+    look_target: tuple[float, float, float]
+    eye_up: tuple[float, float, float] = (0.0, 0.0, 1.0)
+
+
+def frame_points(points: NDArray[np.float64], *, margin: float = 1.25, min_radius: float = 0.1) -> Framing | None:
+    """A camera that sees every point (``(N, 3)``, non-finite rows ignored), or ``None``.
+
+    The camera looks at the centre ``c`` of the points' bounding box from the front right
+    (azimuth -55 deg from +x, elevation 25 deg; 60 deg for a flat cloud such as a planar
+    arm) at the distance ``D = margin R / sin(FOV_Y / 2)`` at which the bounding sphere
+    (radius ``R = max |p - c|``, at least ``min_radius``) fills the vertical field of view.
+    """
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    p = p[np.all(np.isfinite(p), axis=1)]
+    if p.shape[0] == 0:
+        return None
+    lo, hi = p.min(axis=0), p.max(axis=0)
+    c = 0.5 * (lo + hi)
+    R = max(float(np.max(np.linalg.norm(p - c, axis=1))), min_radius)
+    ext = hi - lo
+    flat = ext[2] < 0.2 * max(ext[0], ext[1], 1e-9)
+    el = math.radians(60.0 if flat else 25.0)
+    az = math.radians(-55.0)
+    d = np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
+    D = margin * R / math.sin(FOV_Y / 2)
+    pos = c + D * d
+    return Framing(tuple(float(x) for x in pos), tuple(float(x) for x in c))  # type: ignore[arg-type]
+
+
+def _series_view(plot: str, name: str, contents: Iterable[str], origin: str = "/") -> rrb.TimeSeriesView:
+    return rrb.TimeSeriesView(
+        origin=origin, contents=[*(f"{c}/**" for c in contents), f"/marks/{plot}/**"], name=name,
+        plot_legend=rrb.PlotLegend(corner=rrb.Corner2D.LeftTop, visible=True),
+    )
+
+
+def make_blueprint(*, has_orientation: bool = True, framing: Framing | None = None) -> rrb.Blueprint:
     """The layout a recording opens on: the 3D view of ``world`` beside the plots.
 
     Right column, top to bottom: ``r_i`` per joint, ``w`` and ``min r``, the tracking errors
-    (and the slack flag in a tab), the joint angles, and the event log. The time panel is on
-    the ``sim_time`` timeline.
+    (the slack flag and the event log in tabs beside it), the joint angles (the per-joint
+    plots are tall enough for a legend of every joint and the marks); every plot also
+    shows the failure marks (``marks/<plot>``). The time panel (collapsed to its controls)
+    is on the ``sim_time`` timeline.
 
     Args:
         has_orientation: include ``tracking/orientation_error`` in the tracking view.
+        framing: the 3D view's initial camera (:func:`frame_points`); ``None``: Rerun's
+            default (the whole scene, floor included).
     """
     tracking_contents = ["/tracking/position_error"]
     if has_orientation:
         tracking_contents.append("/tracking/orientation_error")
     plots = rrb.Vertical(
-        rrb.TimeSeriesView(origin="/measures/r", name="relative manipulability r_i"),
-        rrb.TimeSeriesView(origin="/measures", contents=["/measures/w", "/measures/min_r"], name="w and min r"),
+        _series_view("r", "relative manipulability r_i (dimensionless)", PLOTS["r"]),
+        _series_view("w", "w and min r (dimensionless)", PLOTS["w"]),
         rrb.Tabs(
-            rrb.TimeSeriesView(origin="/tracking", contents=tracking_contents, name="tracking error"),
-            rrb.TimeSeriesView(origin="/controller", name="QP slack (infeasible)"),
+            _series_view("tracking", "tracking error (m, rad)", tracking_contents),
+            _series_view("slack", "QP slack (1 = task relaxed)", PLOTS["slack"]),
+            rrb.TextLogView(origin="/events", name="events"),
         ),
-        rrb.TimeSeriesView(origin="/joints/q", name="joint angles q (rad)"),
-        rrb.TextLogView(origin="/events", name="events"),
-        row_shares=[2, 2, 2, 2, 1.5],
+        _series_view("q", "joint angles q (rad)", PLOTS["q"]),
+        row_shares=[4, 2.4, 2.4, 4],
     )
+    eye = None
+    if framing is not None:
+        eye = rrb.EyeControls3D(position=framing.position, look_target=framing.look_target, eye_up=framing.eye_up)
     return rrb.Blueprint(
         rrb.Horizontal(
-            rrb.Spatial3DView(origin="/world", name="arm"),
+            rrb.Spatial3DView(origin="/world", name="arm", eye_controls=eye),
             plots,
             column_shares=[3, 2],
         ),
         rrb.BlueprintPanel(state="collapsed"),
         rrb.SelectionPanel(state="collapsed"),
-        rrb.TimePanel(timeline=TIMELINE),
+        rrb.TimePanel(timeline=TIMELINE, state="collapsed"),
         collapse_panels=False,
     )
+
+
+def _span(values: Sequence[NDArray[np.float64]]) -> tuple[float, float]:
+    """(min, max) of the finite entries (0, 1 if none; widened if flat)."""
+    fin = [v[np.isfinite(v)] for v in (np.asarray(x, dtype=np.float64).ravel() for x in values)]
+    allv = np.concatenate(fin) if fin else np.empty(0)
+    if allv.size == 0:
+        return 0.0, 1.0
+    lo, hi = float(allv.min()), float(allv.max())
+    if hi - lo < 1e-12:
+        lo, hi = lo - 0.5 * max(abs(lo), 1.0), hi + 0.5 * max(abs(hi), 1.0)
+    lo = min(lo, 0.0) if lo >= 0 else lo
+    return lo, hi + 0.05 * (hi - lo)  # the mark's top shows above the highest curve
+
+
+def send_failure_marks(
+    rec: rr.RecordingStream,
+    failures: Sequence[tuple[str, float, float]],
+    spans: dict[str, Sequence[NDArray[np.float64]]],
+) -> None:
+    """Vertical failure marks on every plot of :data:`PLOTS`.
+
+    Args:
+        rec: the recording.
+        failures: ``(joint, failure time, detection time)`` (s) of each failure.
+        spans: for each plot key, the arrays it shows (the mark spans their finite range;
+            ``r`` and ``slack`` always span ``[0, 1]``).
+    """
+    for plot in PLOTS:
+        lo, hi = (0.0, 1.0) if plot in ("r", "slack") else _span(spans.get(plot, ()))
+        for joint, t_fail, t_det in failures:
+            marks = [("locked", float(t_fail), _LOCK_COLOR)]
+            if t_det > t_fail + 1e-9:
+                marks.append(("detected", float(t_det), _DETECT_COLOR))
+            for what, tm, color in marks:
+                entity = f"marks/{plot}/{joint}_{what}"
+                rec.log(entity, rr.SeriesLines(names=f"{joint} {what}", colors=[color], widths=1.5,
+                                               aggregation_policy="minmax"), static=True)
+                rec.send_columns(entity, indexes=[time_column(np.array([tm, tm]))],
+                                 columns=rr.Scalars.columns(scalars=np.array([lo, hi])))

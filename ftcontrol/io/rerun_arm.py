@@ -14,9 +14,10 @@ from numpy.typing import NDArray
 from rerun_loader_mjcf import MJCFLogger
 
 from ftcontrol.core.kinematics import ArmKinematics
-from ftcontrol.io.blueprint import TIMELINE, time_column
+from ftcontrol.io.blueprint import TIMELINE, frame_points, make_blueprint, send_failure_marks, time_column
+from ftcontrol.sim.trace import RunTrace
 
-__all__ = ["ARM_ROOT", "Replay", "replay_kinematics", "send_geometry"]
+__all__ = ["ARM_ROOT", "Replay", "arm_body_ids", "framing_points", "replay_kinematics", "send_geometry", "send_label", "send_view"]
 
 FloatArray = NDArray[np.float64]
 
@@ -107,6 +108,34 @@ def replay_kinematics(model: mujoco.MjModel, kinematics: ArmKinematics, q: Float
     return Replay(rows, xpos, xquat[:, :, [1, 2, 3, 0]], xanchor)
 
 
+def arm_body_ids(model: mujoco.MjModel, kinematics: ArmKinematics) -> list[int]:
+    """The bodies the arm's joints move (every body below one of them) and the base they
+    hang from (the parent of the first joint's body, unless it is the world)."""
+    jb = {int(model.jnt_bodyid[j]) for j in kinematics.joint_ids}
+    out = []
+    for b in range(1, model.nbody):
+        a = b
+        while a != 0 and a not in jb:
+            a = int(model.body_parentid[a])
+        if a != 0:
+            out.append(b)
+    base = int(model.body_parentid[min(jb)]) if jb else 0
+    return sorted(set(out) | ({base} if base != 0 else set()))
+
+
+def framing_points(model: mujoco.MjModel, kinematics: ArmKinematics, replay: Replay, *extra: FloatArray,
+                   samples: int = 50) -> FloatArray:
+    """``(N, 3)`` points the 3D view must show: the arm's body origins and joint anchors at up
+    to ``samples`` rows of the run (evenly spaced), the base, and ``extra`` points (the
+    target path, the end-effector trace)."""
+    ids = arm_body_ids(model, kinematics)
+    k = replay.rows.size
+    sel = np.unique(np.linspace(0, k - 1, min(samples, k)).round().astype(int)) if k else np.empty(0, dtype=int)
+    pts = [replay.xpos[sel][:, ids].reshape(-1, 3), replay.xanchor[sel].reshape(-1, 3)]
+    pts += [np.asarray(e, dtype=np.float64).reshape(-1, 3) for e in extra]
+    return np.concatenate(pts, axis=0) if pts else np.empty((0, 3))
+
+
 def _body_name(model: mujoco.MjModel, body_id: int) -> str:
     # Same naming as rerun_loader_mjcf (name, else body_<id>).
     name = model.body(body_id).name
@@ -136,3 +165,32 @@ def send_geometry(rec: rr.RecordingStream, model: mujoco.MjModel, replay: Replay
             )
         else:
             rec.log(entity, rr.Transform3D(translation=pos[0], quaternion=quat[0]), static=True)
+
+
+def send_view(rec: rr.RecordingStream, model: mujoco.MjModel, kinematics: ArmKinematics, record: RunTrace, replay: Replay,
+              target_path_points: FloatArray | None = None) -> None:
+    """The blueprint, its 3D camera framed on the arm over the run and the target path
+    (:func:`~ftcontrol.io.blueprint.frame_points`), and the failure marks on every plot."""
+    extra = [np.asarray(record.target_pos, dtype=np.float64), np.asarray(record.ee_pos, dtype=np.float64)]
+    if target_path_points is not None:
+        extra.append(np.asarray(target_path_points, dtype=np.float64))
+    ori = np.asarray(record.ori_err, dtype=np.float64)
+    rec.send_blueprint(
+        make_blueprint(has_orientation=bool(np.any(np.isfinite(ori))),
+                       framing=frame_points(framing_points(model, kinematics, replay, *extra))),
+        make_active=True, make_default=True,
+    )
+    fails = [(ev.joint, float(ev.time), float(ev.detected_time)) for ev in record.failures]
+    if fails and np.asarray(record.t).size:
+        send_failure_marks(rec, fails, {
+            "w": [record.w, record.min_r], "tracking": [record.pos_err, ori], "q": [record.q],
+        })
+
+
+def send_label(rec: rr.RecordingStream, entity: str, text: str, t: FloatArray, anchor: FloatArray, lift: float) -> None:
+    """A white text label ``lift`` metres above ``anchor`` (``(k, 3)`` positions at times
+    ``t``), on a point too small to see: readable whatever colour it sits on."""
+    rec.log(entity, rr.Points3D.from_fields(colors=[(255, 255, 255)], radii=rr.Radius.ui_points(1.0), labels=[text],
+                                            show_labels=True), static=True)
+    pos = np.asarray(anchor, dtype=np.float64) + np.array([0.0, 0.0, lift])
+    rec.send_columns(entity, indexes=[time_column(np.asarray(t, dtype=np.float64))], columns=rr.Points3D.columns(positions=pos))

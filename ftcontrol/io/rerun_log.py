@@ -38,8 +38,8 @@ import rerun as rr
 from numpy.typing import NDArray
 
 from ftcontrol.core.kinematics import ArmKinematics
-from ftcontrol.io.blueprint import TIMELINE, make_blueprint, time_column
-from ftcontrol.io.rerun_arm import ARM_ROOT, Replay, replay_kinematics, send_geometry
+from ftcontrol.io.blueprint import MARK_ENTITY_PATHS, TIMELINE, make_blueprint, time_column
+from ftcontrol.io.rerun_arm import ARM_ROOT, Replay, replay_kinematics, send_geometry, send_label, send_view
 from ftcontrol.io.rerun_read import TextLogEntry, read_series, read_text_log, read_text_log_entries
 from ftcontrol.sim.trace import RunTrace
 
@@ -103,6 +103,7 @@ ENTITY_PATHS: dict[str, str] = {
         "TextLog over sim_time: one WARN entry per failure (and one per detection when it is later), and an "
         "ERROR 'run interrupted: recording incomplete' at the last time of an incomplete run"
     ),
+    **MARK_ENTITY_PATHS,
 }
 """Every entity path written by :func:`write_recording`, with what it holds."""
 
@@ -227,6 +228,7 @@ def write_recording(
         marker_radius = max(0.01, 0.012 * reach)
         failure_radius = max(0.08, 0.035 * reach)
         replay = replay_kinematics(model, kinematics, np.asarray(record.q, dtype=np.float64))
+        send_view(rec, model, kinematics, record, replay, target_path_points)  # blueprint, camera, failure marks
         if geometry:
             send_geometry(rec, model, replay, t, t0)
         _send_paths_and_points(rec, record, t, target_path_points, marker_radius)
@@ -244,7 +246,7 @@ def _send_header(
     rec: rr.RecordingStream, record: RunTrace, kinematics: ArmKinematics, model_path: Path, recording_name: str,
     complete: bool,
 ) -> None:
-    """Recording name, the ``ftcontrol`` properties, the blueprint and the world's axes."""
+    """Recording name, the ``ftcontrol`` properties and the world's axes (the blueprint: ``send_view``)."""
     names = tuple(record.joint_names)
     T = np.asarray(record.t).size
     rec.send_recording_name(recording_name)
@@ -258,11 +260,6 @@ def _send_header(
             control_steps=T,
             complete=bool(complete),
         ),
-    )
-    rec.send_blueprint(
-        make_blueprint(has_orientation=bool(np.any(np.isfinite(record.ori_err)))),
-        make_active=True,
-        make_default=True,
     )
     rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
 
@@ -334,15 +331,12 @@ def _send_failures(
             entity = f"world/failures/{ev.joint}"
             rec.log(
                 entity,
-                rr.Points3D.from_fields(
-                    colors=[_FAILURE_COLOR],
-                    radii=failure_radius,
-                    labels=[f"{ev.joint} {ev.mode}"],
-                    show_labels=True,
-                ),
+                rr.Points3D.from_fields(colors=[_FAILURE_COLOR], radii=failure_radius),
                 static=True,
             )
             rec.send_columns(entity, indexes=[time_column(t[sel])], columns=rr.Points3D.columns(positions=anchor))
+            # the label above the sphere, in white (readable on the red sphere and the arm)
+            send_label(rec, f"{entity}/label", f"{ev.joint} {ev.mode}", t[sel], anchor, 1.6 * failure_radius)
     if not complete:
         ev_times.append(float(t[-1]) if T else 0.0)
         ev_texts.append(INCOMPLETE_MESSAGE)

@@ -5,10 +5,15 @@ from Debian's ``mesa-vulkan-drivers`` (with ``libvulkan1``) works. Without one, 
 exits at start-up ("Failed to get render context" / "No graphics adapter was found") and
 the test is skipped with the viewer's message.
 
-The check: screenshots of the 3D view of the same run written with and without the arm's
+The checks: screenshots of the 3D view of the same run written with and without the arm's
 geometry differ substantially, and the arm's colour (the tiny planar arm's links are
 magenta, a colour nothing else in the scene uses) covers many pixels with the arm and
-(almost) none without it.
+(almost) none without it. The blueprint's camera frames the arm and its path: the arm
+covers a clear share of the 3D view, the path is visible, and together they span a large
+part of the view (not a few per cent of a view of the whole floor, Rerun's default).
+
+Each test gets its own viewer: a viewer keeps the 3D camera of the first recording of an
+application it showed for the next one.
 """
 
 from __future__ import annotations
@@ -178,7 +183,7 @@ class HeadlessViewer:
             self._log.close()
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture()
 def viewer(tmp_path_factory: pytest.TempPathFactory):
     v = HeadlessViewer(tmp_path_factory.mktemp("viewer"))
     try:
@@ -197,6 +202,33 @@ def _iiwa_orange(img: np.ndarray) -> np.ndarray:
     """Pixels of the iiwa's orange joint covers (deeper than the yellow-orange ee trace and marker)."""
     r, g, b = img[..., 0], img[..., 1], img[..., 2]
     return (r > 150) & (g > 40) & (g < 0.6 * r) & (b < 40)
+
+
+def _path(img: np.ndarray) -> np.ndarray:
+    """Pixels of the target path (light blue 120, 200, 255) or the end-effector trace (orange 255, 170, 0)."""
+    r, g, b = img[..., 0], img[..., 1], img[..., 2]
+    blue = (b > 190) & (g > 140) & (r > 60) & (r < 180) & (g < b)
+    trace = (r > 200) & (g > 120) & (g < 205) & (b < 70)
+    return blue | trace
+
+
+def _span(mask: np.ndarray) -> tuple[float, float]:
+    """(width, height) of the bounding box of ``mask``'s pixels, as fractions of the image."""
+    ys, xs = np.nonzero(mask)
+    if xs.size == 0:
+        return 0.0, 0.0
+    return (xs.max() - xs.min() + 1) / mask.shape[1], (ys.max() - ys.min() + 1) / mask.shape[0]
+
+
+def _assert_framed(arm: np.ndarray, path: np.ndarray, min_arm_share: float, min_span: float = 0.4) -> None:
+    """The arm's pixels cover ``min_arm_share`` of the view, the path is visible, and together
+    they span at least ``min_span`` of the view's width or height."""
+    share = float(arm.mean())
+    w, h = _span(arm | path)
+    print(f"arm share {share:.1%}, path pixels {int(path.sum())}, arm+path span {w:.0%} x {h:.0%}")
+    assert share > min_arm_share
+    assert int(path.sum()) > 150
+    assert max(w, h) > min_span
 
 
 def _write_pair(tmp_path: Path, model: mujoco.MjModel, mpath: Path, kin: ArmKinematics) -> tuple[Path, Path, RunTrace]:
@@ -224,6 +256,22 @@ def test_planar_arm_visible_in_viewer(viewer: HeadlessViewer, tmp_path: Path) ->
     assert n_arm > 0.003 * img_arm.shape[0] * img_arm.shape[1]
     assert n_bare < 0.1 * n_arm
     assert frac_diff > 0.005
+    _assert_framed(_magenta(img_arm), _path(img_arm), 0.015)  # thin 1.2 m links: ~2.5 % when framed
+
+
+def test_shipped_iiwa_framed_in_viewer(viewer: HeadlessViewer, tmp_path: Path) -> None:
+    """The shipped iiwa (grey links, orange joint covers) and its path fill the 3D view."""
+    mpath = Path(__file__).resolve().parents[2] / "models" / "kuka_iiwa14.xml"
+    model = mujoco.MjModel.from_xml_path(str(mpath))
+    kin = ArmKinematics(model, site="ee", task="pose")
+    rec = _record(kin)
+    out = write_recording(tmp_path / "iiwa.rrd", model=model, model_path=mpath, kinematics=kin, record=rec,
+                          recording_name="viewer test")
+    img = viewer.screenshot_3d(out, tmp_path / "shipped_iiwa.png", float(rec.t[-1]))
+    print(f"screenshot: {tmp_path / 'shipped_iiwa.png'}")
+    # the orange joint covers alone (the grey links come on top): Rerun's default camera of the
+    # whole floor showed them on about 0.3 % of the view
+    _assert_framed(_iiwa_orange(img), _path(img), 0.005, min_span=0.45)
 
 
 def test_menagerie_iiwa_visible_in_viewer(viewer: HeadlessViewer, tmp_path: Path) -> None:
@@ -244,3 +292,5 @@ def test_menagerie_iiwa_visible_in_viewer(viewer: HeadlessViewer, tmp_path: Path
     assert frac_diff > 0.02
     assert n_arm > 200
     assert n_bare < 0.1 * n_arm
+    # mostly grey, few orange pixels; its own floor and box are in the scene
+    _assert_framed(_iiwa_orange(img_arm), _path(img_arm), 0.001, min_span=0.2)

@@ -86,6 +86,13 @@ def _plot(path: Path, series: dict[str, dict[str, np.ndarray]], failures: Sequen
                 ax.axvline(f.detected, color="k", ls=":", lw=1.0, alpha=0.7)
                 ax.annotate("detected", xy=(f.detected, 1.0), xycoords=("data", "axes fraction"), xytext=(3, -24),
                             textcoords="offset points", fontsize=7)
+        if key.endswith("_err"):  # errors span decades (one diverging strategy flattens the rest): log axis
+            vals = np.concatenate([np.asarray(s[key], dtype=float) * scale for s in series.values()])
+            pos = vals[np.isfinite(vals) & (vals > 0)]
+            if pos.size and pos.max() / max(np.percentile(pos, 5), 1e-12) > 100:
+                ax.set_yscale("log")
+                ax.set_ylim(bottom=max(np.percentile(pos, 5) / 3, 1e-4))
+                ylabel += ", log scale"
         ax.set_ylabel(ylabel)
         ax.grid(True, alpha=0.3)
     axes[-1, 0].set_xlabel("simulated time t (s)")

@@ -160,13 +160,10 @@ def print_summary(s: dict[str, Any]) -> None:
     else:
         con.print(_tracking("(no failure)", pre))
         r_line = f"min r over the run {fmt_number(s['min_r_pre_failure'])}"
-    con.print(
-        f"  task completed: {fmt_number(s['task_completed'])} (tolerance {s['tolerance'] * 1e3:.1f} mm)   {r_line}"
-        f"   final min r {fmt_number(s['final_min_r'])}   final w {fmt_number(s['final_w'], 4)}"
-    )
+    con.print(f"  task completed: {fmt_number(s['task_completed'])} (tolerance {s['tolerance'] * 1e3:.1f} mm)")
+    con.print(f"  {r_line}; final min r {fmt_number(s['final_min_r'])}, final w {fmt_number(s['final_w'], 4)}")
     rt = s.get("realtime_factor")
-    con.print(
-        f"  slack solves {s['slack_solves']}, steps at a joint limit {s['joint_limit_steps']}, locked drift "
-        f"{_mrad(s['locked_drift_max'])}; {s['sim_time']:.2f} s simulated in {s['wall_time']:.2f} s"
-        + (f" ({fmt_number(rt, 2)}x real time)" if rt is not None else "")
-    )
+    con.print(f"  slack solves {s['slack_solves']}, steps at a joint limit {s['joint_limit_steps']}, "
+              f"locked drift {_mrad(s['locked_drift_max'])}")
+    con.print(f"  {s['sim_time']:.2f} s simulated in {s['wall_time']:.2f} s"
+              + (f" ({fmt_number(rt, 2)}x real time)" if rt is not None else ""))

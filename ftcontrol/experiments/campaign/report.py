@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from ftcontrol.experiments.campaign.heatmaps import cell_coordinates, write_heatmap
+from ftcontrol.experiments.campaign.heatmaps import cell_coordinates, heatmap_grid, shared_scale, write_heatmap
 from ftcontrol.experiments.campaign.store import flag, num, read_manifest, read_results
 from ftcontrol.io.atomic import atomic_write_text
 
@@ -279,7 +279,8 @@ def write_report(out_dir: str | Path, *, show: bool = False) -> Path:
     ranking = rank_strategies(stats)
     table_rows = [_table_row(i, stats[s]) for i, s in enumerate(ranking, 1)]
     joints_order = list(man.get("joints_of_arm", args["joints"]))
-    heat = [write_heatmap(out / f"heatmap_{s}.png", s, by[s], joints_order, args["times"]) for s in strategies]
+    scale = shared_scale([heatmap_grid(by[s], joints_order, args["times"])[2] for s in strategies], rows)
+    heat = [write_heatmap(out / f"heatmap_{s}.png", s, by[s], joints_order, args["times"], scale) for s in strategies]
     lines = _header_lines(man, len(rows)) + _table_lines(table_rows, ranking)
     lines += ["- " + _compare_pair(a, b, by, int(args["seeds"])) for a, b in zip(ranking, ranking[1:])]
     errs = [r for r in rows if r.get("error")]

@@ -1,7 +1,7 @@
 """The control step's QP as an inspectable problem: pure ``build_*`` functions that return a
 :class:`ControlProblem`, separate from the ``solve_*`` functions (:mod:`ftcontrol.control.solvers`).
 
-Over the velocities ``qdot`` (rad/s) of the working joints, with period ``dt`` (s):
+Over the velocities ``qdot`` (rad/s) of the working joints, with period ``dt`` (s)::
 
     minimise    1/2 ||qdot||^2 + c^T qdot  [- k delta + eps/2 delta^2]  (strategy terms)
     subject to  J qdot = v                                            (task, strict)

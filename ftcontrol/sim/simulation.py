@@ -246,7 +246,11 @@ def _load_arm(sc: Scenario) -> tuple[mujoco.MjModel, ArmKinematics, NDArray[np.i
     """The model compiled with one brake per arm joint, the arm's kinematics and the brake ids."""
     mpath = sc.model_path
     if not mpath.is_file():
-        raise ScenarioError(f"model file {mpath} does not exist", source=sc.source, field="[model].path")
+        hint = ""
+        if "menagerie" in str(mpath).lower():  # a third-party model that is not shipped: say how to get it
+            hint = ("; get MuJoCo Menagerie with `git clone https://github.com/google-deepmind/mujoco_menagerie` "
+                    "and point [model].path at its kuka_iiwa_14/scene.xml (relative to the scenario file)")
+        raise ScenarioError(f"model file {mpath} does not exist{hint}", source=sc.source, field="[model].path")
     base_model = load_model(mpath)
     try:
         kin0 = ArmKinematics(base_model, sc.model.site, sc.model.task, sc.model.scale, sc.model.joints)

@@ -87,6 +87,13 @@ def test_campaign_rows_resume_and_workers(tmp_path: Path) -> None:
     assert "## Ranking" in rep and "sign test p" in rep and "run-to-run spread" in rep
     for s in ("min-norm", "relative-maximin"):
         assert (out1 / f"heatmap_{s}.png").stat().st_size > 0
+    ev = json.loads((out1 / "report.json").read_text())  # strict JSON: no NaN
+    assert set(ev["strategies"]) == {"min-norm", "relative-maximin"}
+    fail_rows = [r for r in rows1 if r["failed_joints"] and r["strategy"] == "min-norm"]
+    assert ev["strategies"]["min-norm"]["failure_cells"] == len(fail_rows)
+    assert ev["strategies"]["min-norm"]["completed"] == sum(r["task_completed"] == "true" for r in fail_rows)
+    assert len(ev["pairs"]) == 1 and (out1 / "tolerance_curve.png").stat().st_size > 0
+    assert "exact McNemar" in rep
     # regenerable
     (out1 / "report.md").unlink()
     write_report(out1)

@@ -3,6 +3,7 @@ neighbours in the ranking, and ``report.md`` (:func:`write_report`)."""
 
 from __future__ import annotations
 
+import json
 import math
 import statistics
 from collections import defaultdict
@@ -13,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from ftcontrol.experiments.campaign.evaluation import campaign_evaluation, significance_lines, write_tolerance_plot
 from ftcontrol.experiments.campaign.heatmaps import cell_coordinates, heatmap_grid, shared_scale, write_heatmap
 from ftcontrol.experiments.campaign.store import flag, num, read_manifest, read_results
 from ftcontrol.io.atomic import atomic_write_text
@@ -151,10 +153,12 @@ def _compare_pair(a: str, b: str, by: dict[str, list[Row]], seeds: int) -> str:
         verdict = "exceeds" if p < 0.05 else "does **not** exceed"
         return f"**{a}** vs **{b}**: {paired} -> the difference {verdict} the run-to-run spread (one seed, so judged by the paired sign test: significant if p < 0.05)."
     metric, unit, d, se = _seed_spread(ca, cb, common)
-    exceeds = abs(d) > 2 * se
-    verdict = "exceeds" if exceeds else "does **not** exceed"
+    if se == 0:  # identical outcomes in every seed: no spread to judge against
+        verdict = "cannot be judged against the run-to-run spread, which is zero here; see the paired tests below"
+    else:
+        verdict = "exceeds the run-to-run spread" if abs(d) > 2 * se else "does **not** exceed the run-to-run spread"
     return (f"**{a}** vs **{b}**: mean {metric} difference {d:+.4g}{unit} (A - B) over {len(common)} cells x {seeds} seeds, "
-            f"2 SE of the seed-to-seed spread = {2 * se:.3g}{unit} -> the difference {verdict} the run-to-run spread; "
+            f"2 SE of the seed-to-seed spread = {2 * se:.3g}{unit} -> the difference {verdict}; "
             f"{paired}.")
 
 
@@ -260,6 +264,35 @@ def _print_table(title: str, table_rows: list[list[str]]) -> None:
     print_table(title, cols, [dict(zip(REPORT_HEADINGS, tr)) for tr in table_rows], note="full table: report.md")
 
 
+def _evaluation_lines(out: Path, rows: list[Row], man: dict[str, Any]) -> list[str]:
+    """Write ``report.json`` and ``tolerance_curve.png``; the Markdown of the paired tests."""
+    ev = campaign_evaluation(rows)
+    atomic_write_text(out / "report.json", json.dumps(_finite(ev), indent=1, allow_nan=False) + "\n")
+    tol = num(rows[0].get("tolerance")) if rows else math.nan
+    plot = write_tolerance_plot(ev, out / "tolerance_curve.png", str(man.get("scenario_name", "campaign")),
+                                tol if math.isfinite(tol) else None)
+    lines = ["", "## Completion with 95 % intervals", "", "| strategy | failure cells | completed | rate | Wilson 95 % |", "|---|---|---|---|---|"]
+    for name, e in ev["strategies"].items():
+        ci = e["ci95"]
+        ci_text = "-" if ci is None else f"{100 * ci[0]:.1f}-{100 * ci[1]:.1f} %"
+        rate = "-" if e["completion_rate"] is None else f"{100 * e['completion_rate']:.1f} %"
+        lines.append(f"| {name} | {e['failure_cells']} | {e['completed']} | {rate} | {ci_text} |")
+    lines += ["", "## Paired tests (exact McNemar, same cells)", ""] + significance_lines(ev)
+    lines += ["", "## Completion against the tolerance", "", f"![tolerance curve]({plot.name})"]
+    return lines
+
+
+def _finite(x: Any) -> Any:
+    """``x`` with every NaN or infinity replaced by None (valid JSON)."""
+    if isinstance(x, float):
+        return x if math.isfinite(x) else None
+    if isinstance(x, dict):
+        return {k: _finite(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_finite(v) for v in x]
+    return x
+
+
 def write_report(out_dir: str | Path, *, show: bool = False) -> Path:
     """(Re)write ``report.md`` and ``heatmap_<strategy>.png`` from ``results.csv`` and
     ``campaign.json`` in ``out_dir``; print the per-strategy table if ``show``.
@@ -283,6 +316,7 @@ def write_report(out_dir: str | Path, *, show: bool = False) -> Path:
     heat = [write_heatmap(out / f"heatmap_{s}.png", s, by[s], joints_order, args["times"], scale) for s in strategies]
     lines = _header_lines(man, len(rows)) + _table_lines(table_rows, ranking)
     lines += ["- " + _compare_pair(a, b, by, int(args["seeds"])) for a, b in zip(ranking, ranking[1:])]
+    lines += _evaluation_lines(out, rows, man)
     errs = [r for r in rows if r.get("error")]
     if errs:
         lines += ["", "## Cells that raised", ""] + [f"- `{r['cell_id']}`: {r['error']}" for r in errs]

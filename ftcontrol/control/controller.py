@@ -31,6 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ftcontrol.control.config import ControllerConfig
+from ftcontrol.control.fused import FusedStep
 from ftcontrol.control.limits import FloorLimit, JointBoxLimit, Limit, WorkingJoints, combine_constraints
 from ftcontrol.control.problem import build_control_problem, build_slack_problem
 from ftcontrol.control.solvers import WarmOSQP, solve_control_problem, solve_daqp
@@ -134,7 +135,9 @@ class FaultTolerantController:
         self._v6 = np.zeros(6)
         self._quat = np.empty(4)
         self._structural_cache: dict[bytes, tuple[int, ...]] = {}
+        self._fused: FusedStep | None = None
         self._update_sets()
+        self._fused = FusedStep.for_controller(self) if self._fast and not self.extra_limits else None
 
     def _update_sets(self) -> None:
         """Recompute the working indices, the structural set and the protect mask."""
@@ -151,6 +154,8 @@ class FaultTolerantController:
             lim.set_working(working)
         self._osqp_task = WarmOSQP()
         self._osqp_slack = WarmOSQP()
+        if self._fused is not None:
+            self._fused.set_working()
 
     def _structural(self) -> tuple[int, ...]:
         key = self.working.tobytes()
@@ -206,7 +211,24 @@ class FaultTolerantController:
         target_vel: FloatArray,
         target_angvel: FloatArray,
     ) -> ControlOutput:
-        """One control step at the state held in ``data`` (positions up to date)."""
+        """One control step at the state held in ``data`` (positions up to date): the fused
+        step (:mod:`ftcontrol.control.fused`) where it applies, else :meth:`general_step`."""
+        if self._fused is not None:
+            out = self._fused.step(data, target_pos, target_quat, target_vel, target_angvel)
+            if out is not None:
+                return out
+        return self.general_step(data, target_pos, target_quat, target_vel, target_angvel)
+
+    def general_step(
+        self,
+        data: mujoco.MjData,
+        target_pos: FloatArray,
+        target_quat: FloatArray,
+        target_vel: FloatArray,
+        target_angvel: FloatArray,
+    ) -> ControlOutput:
+        """One control step for any configuration (the unfused step; the fused one is tested
+        equal to it)."""
         kin = self.kinematics
         cfg = self.config
         dt = cfg.dt

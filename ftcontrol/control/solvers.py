@@ -13,7 +13,7 @@ from numpy.typing import NDArray
 
 from ftcontrol.control.problem import ControlProblem
 
-__all__ = ["WarmOSQP", "solve_control_problem", "solve_daqp"]
+__all__ = ["WarmOSQP", "daqp_inputs", "solve_control_problem", "solve_daqp"]
 
 FloatArray = NDArray[np.float64]
 
@@ -52,13 +52,9 @@ def solve_control_problem(
 _DAQP_INF = 1e30  # qpsolvers' stand-in for a missing bound
 
 
-def solve_daqp(problem: ControlProblem) -> FloatArray | None:
-    """Solve with DAQP called directly: the arrays qpsolvers would pass (box rows first,
-    then ``G``, then ``A`` with sense 5 = equality), without its per-call problem object,
-    checks and conversions. Same input to the same solver call, so the same solution, bit
-    for bit, as ``solve_control_problem(problem, "daqp")`` (the reference, tested)."""
-    import daqp
-
+def daqp_inputs(problem: ControlProblem) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, NDArray[np.intc]]:
+    """``(H, f, A, bupper, blower, sense)`` as qpsolvers passes them to ``daqp.solve``: box
+    rows first, then ``G`` (lower bound ``-1e30``), then ``A`` with sense 5 = equality."""
     n = problem.q.size
     G, A = problem.G, problem.A
     mineq = 0 if G is None else G.shape[0]
@@ -80,8 +76,17 @@ def solve_daqp(problem: ControlProblem) -> FloatArray | None:
         bupper[ms + mineq :] = problem.b
     sense = np.zeros(mtot, dtype=np.intc)
     sense[ms + mineq :] = 5
+    return problem.P, problem.q, Atot, bupper, blower, sense
+
+
+def solve_daqp(problem: ControlProblem) -> FloatArray | None:
+    """Solve with DAQP called directly on :func:`daqp_inputs`, without qpsolvers' per-call
+    problem object, checks and conversions. Same input to the same solver call, so the same
+    solution, bit for bit, as ``solve_control_problem(problem, "daqp")`` (the reference, tested)."""
+    import daqp
+
     try:
-        x, _, exitflag, _ = daqp.solve(problem.P, problem.q, Atot, bupper, blower, sense, primal_start=None)
+        x, _, exitflag, _ = daqp.solve(*daqp_inputs(problem), primal_start=None)
     except Exception:  # solver-side failure counts as "no solution"
         return None
     if exitflag <= 0 or x is None or not np.all(np.isfinite(x)):

@@ -2,7 +2,8 @@
 
 Subcommands: ``analyze``, ``run``, ``compare``, ``campaign``, ``figures``, ``model from-dh``.
 Every user mistake (bad file, field, option) prints one line ``ftcontrol: error: ...`` on
-stderr and exits with status 2; an interrupted run exits with 130.
+stderr and exits with status 2; a command stopped by SIGINT, SIGTERM or SIGHUP exits with
+130, 143 or 129 after writing its partial results.
 """
 
 from __future__ import annotations
@@ -214,23 +215,23 @@ def print_summary(s: dict[str, Any]) -> None:
 
 def cmd_run(args: argparse.Namespace) -> int:
     from ftcontrol.control.strategies import get_strategy
+    from ftcontrol.experiments.outputs import interrupted, out_maker
     from ftcontrol.experiments.runner import run_scenario
     from ftcontrol.sim.scenario import load_scenario
 
     sc = load_scenario(_resolve_scenario_path(args.scenario))
     if args.strategy is not None:
         get_strategy(args.strategy, field="--strategy")
-    out = Path(args.out) if args.out else Path("runs") / sc.display_name
+    make = out_maker(args.out, args.force, sc.display_name)
     try:
         res = run_scenario(
-            sc, strategy=args.strategy, out_dir=out, log=not args.no_log, spawn=args.spawn,
+            sc, strategy=args.strategy, out_dir=make, log=not args.no_log, spawn=args.spawn, connect=args.connect,
             progress=not args.json and sys.stderr.isatty(),
         )
-    except KeyboardInterrupt:
-        print(f"ftcontrol: interrupted; partial results in {out} (summary marked incomplete)", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        return interrupted(exc, f"partial results in {make.made or '(nothing written)'} (summary marked incomplete)")
     if args.json:
-        print(json.dumps(res.summary))
+        print(json.dumps(res.summary, allow_nan=False))
     else:
         print_summary(res.summary)
         files = [str(p) for p in (res.rrd_path, res.summary_path) if p is not None]
@@ -241,9 +242,11 @@ def cmd_run(args: argparse.Namespace) -> int:
 # ---------------------------------------------------------------------- figures / model
 def cmd_figures(args: argparse.Namespace) -> int:
     from ftcontrol.experiments.figures import write_figures
+    from ftcontrol.io.outdir import prepare_out_dir
 
     if args.resolution < 3:
         raise InputError(f"must be >= 3, got {args.resolution}", field="--resolution")
+    prepare_out_dir(args.out, resume=True, create=False)  # a file, below a file, unwritable: refused now
     paths = write_figures(Path(args.out), resolution=args.resolution)
     for p in paths:
         print(f"wrote {p}")
@@ -260,37 +263,46 @@ def cmd_model_from_dh(args: argparse.Namespace) -> int:
 
 # ---------------------------------------------------------------------- compare / campaign
 def _check_workers(workers: int) -> None:
-    if workers < 1:
-        raise InputError(f"must be >= 1, got {workers}", field="--workers")
+    from ftcontrol.experiments.outputs import check_workers
+
+    check_workers(workers)
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
     from ftcontrol.experiments.compare import compare_strategies, parse_strategies
+    from ftcontrol.experiments.outputs import interrupted, out_maker
     from ftcontrol.sim.scenario import load_scenario
 
     sc = load_scenario(_resolve_scenario_path(args.scenario))
     strategies = parse_strategies(args.strategies)
     _check_workers(args.workers)
-    out = Path(args.out) if args.out else Path("runs") / f"compare-{sc.display_name}"
-    compare_strategies(sc, strategies, out, log=not args.no_log, workers=args.workers)
+    make = out_maker(args.out, args.force, f"compare-{sc.display_name}")
+    try:
+        compare_strategies(sc, strategies, make, log=not args.no_log, workers=args.workers)
+    except KeyboardInterrupt as exc:
+        return interrupted(exc, f"partial results in {make.made or '(nothing written)'} "
+                                "(each <strategy>/summary.json says whether it is complete)")
     return 0
 
 
 def cmd_campaign(args: argparse.Namespace) -> int:
-    """``ftcontrol campaign``; 130 after Ctrl-C (the finished cells are kept)."""
+    """``ftcontrol campaign``; 128 + signal after Ctrl-C / SIGTERM / SIGHUP (the finished cells are kept)."""
     from ftcontrol.experiments.campaign import resolve_campaign, run_campaign
+    from ftcontrol.experiments.outputs import interrupted, prepare_campaign_out
 
     _check_workers(args.workers)
+    path = str(_resolve_scenario_path(args.scenario))
+    out, finish = prepare_campaign_out(args.out, args.resume, args.force, path, args.backend)
     plan = resolve_campaign(
-        str(_resolve_scenario_path(args.scenario)), strategies=args.strategies, joints=args.joints, times=args.times, failures=args.failures,
-        seed=args.seed, seeds=args.seeds, out_dir=args.out,
+        path, strategies=args.strategies, joints=args.joints, times=args.times, failures=args.failures,
+        seed=args.seed, seeds=args.seeds, out_dir=out,
     )
+    plan.out_dir = finish()
     try:
         run_campaign(plan, workers=args.workers, backend=args.backend, address=args.address, resume=args.resume)
-    except KeyboardInterrupt:
-        print(f"ftcontrol: interrupted; finished cells are in {plan.out_dir / 'results.csv'} "
-              f"(continue with the same command and --resume)", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        return interrupted(exc, f"finished cells are in {plan.out_dir / 'results.csv'} "
+                                f"(continue with the same command, --out {plan.out_dir} --resume)")
     return 0
 
 
@@ -326,9 +338,11 @@ def _add_run(sub: Any) -> None:
     r.add_argument("scenario", nargs="?", help="scenario TOML file, or the name of a shipped scenario (default: iiwa_pose_circle)")
     r.add_argument("--strategy", metavar="NAME", choices=strategy_names(),
                    help=f"override [controller].strategy ({', '.join(strategy_names())})")
-    r.add_argument("--out", help="output folder (default: runs/<scenario name>)")
+    r.add_argument("--out", help="output folder (default: a fresh runs/<scenario name>/<timestamp>)")
+    r.add_argument("--force", action="store_true", help="replace the results already in --out")
     r.add_argument("--no-log", action="store_true", help="do not write the Rerun recording")
-    r.add_argument("--spawn", action="store_true", help="open the recording in the Rerun viewer")
+    r.add_argument("--spawn", action="store_true", help="open the Rerun viewer and stream the run to it live")
+    r.add_argument("--connect", metavar="URL", help="stream the run live to a running viewer (rerun+http://host:port/proxy)")
     r.add_argument("--json", action="store_true", help="print the summary as JSON")
     r.set_defaults(func=cmd_run)
 
@@ -337,7 +351,8 @@ def _add_compare(sub: Any) -> None:
     c = sub.add_parser("compare", help="run one scenario under several strategies; table, plots, recordings")
     c.add_argument("scenario", help="scenario TOML file, or the name of a shipped scenario")
     c.add_argument("--strategies", default="all", help="comma list or 'all' (default: all)")
-    c.add_argument("--out", help="output folder (default: runs/compare-<scenario>)")
+    c.add_argument("--out", help="output folder (default: a fresh runs/compare-<scenario>/<timestamp>)")
+    c.add_argument("--force", action="store_true", help="replace the results already in --out")
     c.add_argument("--no-log", action="store_true", help="do not write Rerun recordings")
     c.add_argument("--workers", type=int, default=1, help="parallel worker processes (default 1)")
     c.set_defaults(func=cmd_compare)
@@ -355,7 +370,9 @@ def _add_campaign(sub: Any) -> None:
     g.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
     g.add_argument("--backend", default="local", choices=list(BACKENDS), help="local processes or a Ray cluster")
     g.add_argument("--address", help="Ray cluster address (default: start a local one)")
-    g.add_argument("--out", help="output folder (default: runs/campaign-<scenario>)")
+    g.add_argument("--out", help="output folder (default: a fresh runs/campaign-<scenario>/<timestamp>; "
+                   "with --resume: the newest one)")
+    g.add_argument("--force", action="store_true", help="replace the results already in --out (not with --resume)")
     g.add_argument("--seed", type=int, default=0, help="base seed (default 0)")
     g.add_argument("--seeds", type=int, default=1, help="seeds per cell (run-to-run spread; default 1)")
     g.add_argument("--resume", action="store_true", help="redo only the cells missing from --out")
@@ -400,22 +417,33 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``ftcontrol`` console script."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    """Entry point of the ``ftcontrol`` console script.
+
+    SIGINT, SIGTERM and SIGHUP stop a command alike (exit status 130, 143, 129).
+    """
+    from ftcontrol.io.signals import exit_status, install
+
+    install()
     try:
+        parser = build_parser()
+        args = parser.parse_args(argv)
         return int(args.func(args))
     except InputError as exc:
         print(f"ftcontrol: error: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
         print("ftcontrol: interrupted", file=sys.stderr)
-        return 130
+        return exit_status(exc)
     except BrokenPipeError:  # e.g. `ftcontrol analyze ... | head`: stop quietly
         import os
 
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+    except (RecursionError, OSError) as exc:  # input nested too deeply, a full disk, a folder removed under us
+        from ftcontrol.experiments.outputs import environment_error
+
+        print(f"ftcontrol: error: {environment_error(exc)}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

@@ -272,7 +272,10 @@ def test_run_json_no_log(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> 
     assert s["complete"] is True and s["control_steps"] == 50
     assert s["strategy"] == "relative-maximin"
     assert (out / "summary.json").is_file() and not (out / "run.rrd").exists()
-    code, stdout, _ = run_main(capsys, "run", str(sc), "--no-log", "--json", "--out", str(out), "--strategy", "min-norm")
+    code, stdout, err = run_main(capsys, "run", str(sc), "--no-log", "--json", "--out", str(out), "--strategy", "min-norm")
+    assert code == 2 and "already holds results" in err and stdout == ""  # an --out holding results is refused
+    code, stdout, _ = run_main(capsys, "run", str(sc), "--no-log", "--json", "--out", str(out), "--strategy", "min-norm",
+                               "--force")
     assert code == 0 and json.loads(stdout)["strategy"] == "min-norm"
     code, _, err = run_main(capsys, "run", str(sc), "--no-log", "--out", str(tmp_path / "o2"), "--strategy", "bogus")
     _one_line_error(code, err, "--strategy", "bogus")

@@ -24,7 +24,7 @@ import csv
 import io
 import math
 import multiprocessing
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any
@@ -200,10 +200,13 @@ def _run_one(payload: _Payload) -> _Result:
     """Run one strategy (picklable entry point for worker processes)."""
     from ftcontrol.experiments.runner import run_scenario
 
+    from ftcontrol.io.signals import busy
+
     data, source, strategy, out, log, recording_name = payload
     sc = Scenario.model_validate({**data, "source": source})
-    res = run_scenario(sc, strategy=strategy, out_dir=None if out is None else Path(out), log=log,
-                       recording_name=recording_name)
+    with busy():
+        res = run_scenario(sc, strategy=strategy, out_dir=None if out is None else Path(out), log=log,
+                           recording_name=recording_name)
     rec = res.record
     k = rec.size
     series = {
@@ -216,7 +219,7 @@ def _run_one(payload: _Payload) -> _Result:
 def compare_strategies(
     scenario: Scenario,
     strategies: Sequence[str] | None,
-    out_dir: Path,
+    out_dir: Path | Callable[[], Path],
     log: bool = True,
     workers: int = 1,
     *,
@@ -229,7 +232,8 @@ def compare_strategies(
         strategies: names to run, or ``None`` for all (skipping the ones the arm cannot
             use, with a printed note). An explicitly named strategy the arm cannot use
             raises :class:`InputError`.
-        out_dir: output folder (created).
+        out_dir: output folder (created), or a function creating it, called once the
+            inputs are validated.
         log: write ``<strategy>/run.rrd`` recordings.
         workers: parallel worker processes (``spawn`` context); 1 runs in this process.
         show: print the progress bar, the table and the ``rerun`` command.
@@ -244,7 +248,7 @@ def compare_strategies(
         raise InputError(f"must be >= 1, got {workers}", field="--workers")
     names = resolve_strategies(scenario, strategies, quiet=not show)
     build_simulation(scenario, strategy=names[0])  # the rest of the scenario is valid: nothing written otherwise
-    out_dir = Path(out_dir)
+    out_dir = Path(out_dir() if callable(out_dir) else out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     data = scenario.model_dump()
     payloads = {
@@ -283,11 +287,18 @@ def _run_all(payloads: dict[str, _Payload], workers: int, show: bool) -> dict[st
                 results[s] = _run_one(payloads[s])
                 bar.advance(tid)
         else:
+            from ftcontrol.experiments.workers import init_worker, stop_pool
+
             ctx = multiprocessing.get_context("spawn")
-            with ProcessPoolExecutor(max_workers=min(workers, len(names)), mp_context=ctx) as pool:
+            pool = ProcessPoolExecutor(max_workers=min(workers, len(names)), mp_context=ctx, initializer=init_worker)
+            try:
                 futs = {pool.submit(_run_one, payloads[s]): s for s in names}
                 for fut in as_completed(futs):
                     results[futs[fut]] = fut.result()
                     bar.update(tid, description=futs[fut])
                     bar.advance(tid)
+            except BaseException:
+                stop_pool(pool)  # each worker writes its partial run, then ends
+                raise
+            pool.shutdown(wait=True)
     return results

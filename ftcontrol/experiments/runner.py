@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import os
+import signal
+import sys
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -9,10 +13,11 @@ from typing import Any
 from ftcontrol.sim.trace import RunTrace
 from ftcontrol.sim.scenario import Scenario
 from ftcontrol.sim.simulation import Simulation, build_simulation
-from ftcontrol.io.atomic import atomic_path, atomic_write_json
+from ftcontrol.io.atomic import atomic_write_json
+from ftcontrol.io.signals import Interrupted, deferred, pending
 from ftcontrol.io.summary import summarize
 
-__all__ = ["RunResult", "run_scenario", "summary_of"]
+__all__ = ["PARTIAL_RRD_NAME", "RRD_NAME", "RunResult", "run_scenario", "summary_of"]
 
 
 @dataclass
@@ -33,7 +38,7 @@ class RunResult:
     summary_path: Path | None
 
 
-def summary_of(sim: Simulation, rec: RunTrace) -> dict[str, Any]:
+def summary_of(sim: Simulation, rec: RunTrace, status: str | None = None) -> dict[str, Any]:
     """The summary of a finished (or interrupted) simulation."""
     sc = sim.scenario
     kin = sim.kinematics
@@ -52,65 +57,146 @@ def summary_of(sim: Simulation, rec: RunTrace) -> dict[str, Any]:
         slack_solves=sim.controller.slack_solves,
         wall_time=sim.wall_time,
         complete=sim.complete,
+        status=status,
     )
+
+
+RRD_NAME = "run.rrd"
+PARTIAL_RRD_NAME = "run.partial.rrd"
+"""While a run is simulated its recording is streamed to ``run.partial.rrd``; it is renamed
+``run.rrd`` when the run ends (complete, interrupted or failed). Only a process killed with
+SIGKILL (or a power cut) leaves ``run.partial.rrd``, readable up to its last chunk, beside a
+``summary.json`` whose ``status`` is still ``"running"``."""
 
 
 def run_scenario(
     scenario: Scenario,
     *,
     strategy: str | None = None,
-    out_dir: Path | None = None,
+    out_dir: Path | Callable[[], Path] | None = None,
     log: bool = True,
     spawn: bool = False,
+    connect: str | None = None,
     progress: bool = False,
     recording_name: str | None = None,
+    chunk_time: float = 1.0,
+    on_live_message: Callable[[str], None] | None = None,
 ) -> RunResult:
-    """Build and run ``scenario``; write ``out_dir/run.rrd`` (if ``log``) and
-    ``out_dir/summary.json`` (if ``out_dir``). All input validation happens before any
-    file is written. An interrupted run (Ctrl-C) still writes a readable recording and a
-    summary with ``"complete": false``, then re-raises ``KeyboardInterrupt`` (so that a
-    caller looping over runs, such as a campaign, stops too).
+    """Build and run ``scenario``, streaming ``out_dir/run.rrd`` (if ``log``) and writing
+    ``out_dir/summary.json`` (if ``out_dir``).
+
+    All input validation happens before any file is written. The recording is streamed
+    in chunks of ``chunk_time`` simulated seconds while the run is simulated (and to a live
+    viewer with ``spawn`` / ``connect``); ``summary.json`` is written at the start with
+    ``"status": "running"`` and replaced at the end. An interrupted run (Ctrl-C, SIGTERM,
+    SIGHUP) still writes a readable recording and a summary with ``"complete": false``
+    (``"status": "interrupted"``), then re-raises :class:`KeyboardInterrupt` (so that a
+    caller looping over runs, such as a campaign, stops too). The final writes hold
+    further signals until they are done.
+
+    Args:
+        out_dir: the output folder, or a function creating it, called once the scenario is
+            validated (so that nothing is created for a bad scenario).
+        on_live_message: receives the one-line reason when no live viewer could be opened
+            (default: printed on stderr).
     """
     sim = build_simulation(scenario, strategy=strategy)
+    if connect is not None:
+        from ftcontrol.io.rerun_live import check_connect_url
+
+        check_connect_url(connect)  # a malformed URL: an error before anything is written
+    if callable(out_dir):
+        out_dir = out_dir()
+    name = recording_name or f"{scenario.display_name} [{sim.controller.config.strategy}]"
+    streamer = _open_streamer(sim, out_dir, log, spawn, connect, name, on_live_message)
+    summary_path = None if out_dir is None else out_dir / "summary.json"
+    if summary_path is not None:
+        atomic_write_json(summary_path, summary_of(sim, sim_empty_trace(sim), "running"))
+
+    def on_chunk(rec: RunTrace, start: int, stop: int, events: list[Any]) -> None:
+        if streamer is not None:
+            with deferred():
+                streamer.send(rec, streamer.sent, stop, events)
+
+    try:
+        rec = _simulate(sim, progress, on_chunk, chunk_time)
+    except Exception as exc:  # a numerical failure: keep what was streamed, say why
+        with deferred():
+            _close_streamer(streamer, sim, out_dir, sim.record, complete=False)
+            if summary_path is not None:
+                summary = summary_of(sim, sim.record.trim(), "failed")
+                atomic_write_json(summary_path, {**summary, "error": f"{type(exc).__name__}: {exc}"})
+        raise
+    with deferred():
+        _close_streamer(streamer, sim, out_dir, rec, complete=sim.complete)
+        rec = rec.trim()
+        summary = summary_of(sim, rec)
+        if summary_path is not None:
+            atomic_write_json(summary_path, summary)
+    rrd_path = out_dir / RRD_NAME if (streamer is not None and out_dir is not None and log) else None
+    if not sim.complete:
+        raise Interrupted(pending() or int(signal.SIGINT))
+    return RunResult(summary, rec, sim, rrd_path, summary_path)
+
+
+def sim_empty_trace(sim: Simulation) -> RunTrace:
+    """An empty trace of the simulation's arm (the summary written when a run starts)."""
+    return RunTrace.allocate(sim.kinematics.joint_names, 0)
+
+
+def _simulate(sim: Simulation, progress: bool, on_chunk: Any, chunk_time: float) -> RunTrace:
+    end = sim.scenario.end_time
+    if not progress:
+        return sim.run(on_chunk=on_chunk, chunk_time=chunk_time)
+    from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+    with Progress(
+        TextColumn("[bold]{task.description}"), BarColumn(), TextColumn("{task.completed:.2f}/{task.total:.2f} s sim"),
+        TimeRemainingColumn(), transient=True,
+    ) as bar:
+        tid = bar.add_task(f"{sim.scenario.display_name} [{sim.controller.config.strategy}]", total=end)
+        return sim.run(progress=lambda t: bar.update(tid, completed=min(t, end)), on_chunk=on_chunk,
+                       chunk_time=chunk_time)
+
+
+def _open_streamer(
+    sim: Simulation, out_dir: Path | None, log: bool, spawn: bool, connect: str | None, name: str,
+    on_live_message: Callable[[str], None] | None,
+) -> Any:
+    """The recording streamer (file ``run.partial.rrd`` and/or a live viewer), or None."""
+    live = None
+    if spawn or connect:
+        from ftcontrol.io.rerun_live import open_live
+
+        viewer = open_live(spawn=spawn, connect=connect)
+        if viewer.message is not None:
+            where = f"; the recording is still written to {out_dir / RRD_NAME}" if (out_dir is not None and log) else ""
+            (on_live_message or _print_err)(f"ftcontrol: no live viewer: {viewer.message}{where}")
+        live = viewer.sink
+    path = out_dir / PARTIAL_RRD_NAME if (out_dir is not None and log) else None
+    if path is None and live is None:
+        return None
+    from ftcontrol.io.rerun_stream import RecordingStreamer
+
     if out_dir is not None:
         out_dir.mkdir(parents=True, exist_ok=True)
-    end = scenario.end_time
-    if progress:
-        from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+    return RecordingStreamer(
+        path, model=sim.model, model_path=sim.scenario.model_path, kinematics=sim.kinematics, recording_name=name,
+        target_path_points=sim.path.positions(400), expected_steps=sim.control_steps, live=live,
+    )
 
-        with Progress(
-            TextColumn("[bold]{task.description}"), BarColumn(), TextColumn("{task.completed:.2f}/{task.total:.2f} s sim"),
-            TimeRemainingColumn(), transient=True,
-        ) as bar:
-            tid = bar.add_task(f"{scenario.display_name} [{sim.controller.config.strategy}]", total=end)
-            rec = sim.run(progress=lambda t: bar.update(tid, completed=min(t, end)))
-    else:
-        rec = sim.run()
-    rec = rec.trim()
-    summary = summary_of(sim, rec)
-    rrd_path = summary_path = None
-    if out_dir is not None:
-        if log:
-            from ftcontrol.io.rerun_log import write_recording
 
-            rrd_path = out_dir / "run.rrd"
-            with atomic_path(rrd_path) as tmp:
-                write_recording(
-                    tmp,
-                    model=sim.model,
-                    model_path=scenario.model_path,
-                    kinematics=sim.kinematics,
-                    record=rec,
-                    recording_name=recording_name or f"{scenario.display_name} [{summary['strategy']}]",
-                    target_path_points=sim.path.positions(400),
-                    complete=sim.complete,
-                )
-            if spawn:
-                from ftcontrol.io.rerun_log import spawn_viewer
+def _close_streamer(streamer: Any, sim: Simulation, out_dir: Path | None, rec: RunTrace, *, complete: bool) -> None:
+    """Send the rows not streamed yet, the closing properties; rename the file into place."""
+    if streamer is None:
+        return
+    try:
+        streamer.send(rec, streamer.sent, rec.size, rec.failures)
+    finally:
+        streamer.finish(complete=complete, steps=rec.size)
+    if out_dir is not None and (out_dir / PARTIAL_RRD_NAME).exists():
+        os.replace(out_dir / PARTIAL_RRD_NAME, out_dir / RRD_NAME)
 
-                spawn_viewer(rrd_path)
-        summary_path = out_dir / "summary.json"
-        atomic_write_json(summary_path, summary)
-    if not sim.complete:
-        raise KeyboardInterrupt
-    return RunResult(summary, rec, sim, rrd_path, summary_path)
+
+def _print_err(msg: str) -> None:
+    print(msg, file=sys.stderr)

@@ -16,7 +16,7 @@ from rerun_loader_mjcf import MJCFLogger
 from ftcontrol.core.kinematics import ArmKinematics
 from ftcontrol.io.blueprint import TIMELINE, time_column
 
-__all__ = ["ARM_ROOT", "Replay", "replay_kinematics", "send_geometry"]
+__all__ = ["ARM_ROOT", "Replay", "body_entities", "moving_bodies", "replay_kinematics", "send_geometry", "send_model_geometry"]
 
 FloatArray = NDArray[np.float64]
 
@@ -136,3 +136,29 @@ def send_geometry(rec: rr.RecordingStream, model: mujoco.MjModel, replay: Replay
             )
         else:
             rec.log(entity, rr.Transform3D(translation=pos[0], quaternion=quat[0]), static=True)
+
+
+def send_model_geometry(rec: rr.RecordingStream, model: mujoco.MjModel, t0: float) -> list[str]:
+    """The arm's geometry (static, at the start time ``t0``); returns each body's entity path
+    (index = body id), for streaming the poses with :func:`moving_bodies`."""
+    logger = _ArmGeometryLogger(model, entity_path_prefix=ARM_ROOT)
+    rec.set_time(TIMELINE, duration=min(t0, 0.0))
+    logger.log_model(recording=rec)
+    rec.reset_time()
+    return body_entities(model, logger)
+
+
+def body_entities(model: mujoco.MjModel, logger: Any = None) -> list[str]:
+    """Entity path of every body (index = body id), as :mod:`rerun_loader_mjcf` names them."""
+    logger = logger or _ArmGeometryLogger(model, entity_path_prefix=ARM_ROOT)
+    return [logger.paths.body_path(_body_name(model, b)) for b in range(model.nbody)]
+
+
+def moving_bodies(model: mujoco.MjModel, kinematics: ArmKinematics) -> NDArray[np.bool_]:
+    """``(nbody,)`` True for the bodies an arm joint moves (an arm joint on the body or on
+    one of its ancestors)."""
+    arm_bodies = {int(model.jnt_bodyid[j]) for j in kinematics.joint_ids}
+    moving = np.zeros(model.nbody, dtype=bool)
+    for b in range(1, model.nbody):  # parents come before children in MuJoCo's body order
+        moving[b] = b in arm_bodies or bool(moving[int(model.body_parentid[b])])
+    return moving

@@ -23,8 +23,15 @@ Format (all errors in metres / radians, times in seconds; ``null`` where undefin
       "locked_drift_max": float|null,   # max |q_i - locked angle| over locked joints (rad)
       "slack_solves": int, "joint_limit_steps": int, "control_steps": int,
       "sim_time": float, "wall_time": float, "realtime_factor": float,
-      "complete": bool                  # false if the run was interrupted
+      "complete": bool,                 # false if the run was interrupted
+      "status": str,                    # "running" (written at the start), "complete",
+                                        # "interrupted" or "failed" (then also "error": str)
+      "events": [{"field": str, "reason": str}]
+                                        # each value that could not be computed (NaN or
+                                        # infinite) is null, with an event saying why
     }
+
+No NaN or infinity is ever in a summary (``json.dumps(..., allow_nan=False)`` holds).
 
 Pre-failure steps are those with ``t <`` the first failure's time; post-failure steps
 those with ``t >=`` it (the transient before detection included).
@@ -39,7 +46,7 @@ import numpy as np
 
 from ftcontrol.sim.trace import FailureEvent, RunTrace
 
-__all__ = ["SUMMARY_FORMAT", "csv_value", "summarize", "tracking_stats"]
+__all__ = ["SUMMARY_FORMAT", "csv_value", "null_nonfinite", "summarize", "tracking_stats"]
 
 SUMMARY_FORMAT = "ftcontrol.summary/1"
 
@@ -112,8 +119,53 @@ def summarize(
     slack_solves: int,
     wall_time: float,
     complete: bool,
+    status: str | None = None,
 ) -> dict[str, Any]:
     """The summary dictionary documented in the module docstring."""
+    out = _summary(rec, scenario=scenario, strategy=strategy, seed=seed, model=model, site=site, task=task,
+                   has_orientation=has_orientation, scale=scale, tolerance=tolerance,
+                   orientation_tolerance=orientation_tolerance, slack_solves=slack_solves, wall_time=wall_time,
+                   complete=complete)
+    out["status"] = status or ("complete" if complete else "interrupted")
+    events: list[dict[str, str]] = []
+    out = null_nonfinite(out, events)
+    if k := rec.size:
+        for name, arr in (("final_min_r", rec.min_r), ("final_w", rec.w)):
+            if out.get(name) is None and not math.isfinite(float(arr[k - 1])):
+                events.append({"field": name, "reason": "not computable at the last step (NaN)"})
+    out["events"] = events
+    return out
+
+
+def null_nonfinite(obj: Any, events: list[dict[str, str]], path: str = "") -> Any:
+    """``obj`` with every NaN / infinite float replaced by None, each one noted in ``events``."""
+    if isinstance(obj, float) and not math.isfinite(obj):
+        events.append({"field": path or "(value)", "reason": f"not computable ({obj!r})"})
+        return None
+    if isinstance(obj, dict):
+        return {k: null_nonfinite(v, events, f"{path}.{k}" if path else str(k)) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [null_nonfinite(v, events, f"{path}[{i}]") for i, v in enumerate(obj)]
+    return obj
+
+
+def _summary(
+    rec: RunTrace,
+    *,
+    scenario: str,
+    strategy: str,
+    seed: int,
+    model: str,
+    site: str,
+    task: str,
+    has_orientation: bool,
+    scale: float,
+    tolerance: float,
+    orientation_tolerance: float,
+    slack_solves: int,
+    wall_time: float,
+    complete: bool,
+) -> dict[str, Any]:
     k = rec.size
     t = rec.t[:k]
     fails = rec.failures

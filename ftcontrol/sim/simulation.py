@@ -59,6 +59,9 @@ __all__ = ["FailureSpec", "Simulation", "build_simulation", "LOCK_SOLREF_FACTOR"
 
 FloatArray = NDArray[np.float64]
 
+ChunkCallback = Callable[[RunTrace, int, int, list[FailureEvent]], None]
+"""``on_chunk(record, start, stop, events)`` of :meth:`Simulation.run`."""
+
 
 @dataclass
 class _RunState:
@@ -109,15 +112,33 @@ class Simulation:
         """Actual control period: ``substeps * timestep`` (s)."""
         return self.substeps * float(self.model.opt.timestep)
 
-    def run(self, progress: Callable[[float], None] | None = None) -> RunTrace:
+    @property
+    def control_steps(self) -> int:
+        """Control steps of the whole run: ``ceil((duration + settle) / control_dt)``."""
+        return int(math.ceil(self.scenario.end_time / self.control_dt - 1e-9))
+
+    def run(
+        self,
+        progress: Callable[[float], None] | None = None,
+        *,
+        on_chunk: ChunkCallback | None = None,
+        chunk_time: float = 1.0,
+    ) -> RunTrace:
         """Simulate until ``duration + settle``; a ``KeyboardInterrupt`` stops the run early
         and leaves :attr:`complete` False with the steps done so far in :attr:`record`.
 
         Args:
             progress: called with the simulated time after each control step.
+            on_chunk: called as ``on_chunk(record, start, stop, events)`` after every
+                ``chunk_time`` seconds of simulated time with the new rows
+                ``[start, stop)`` and the failure events so far (streaming); the rows after
+                the last call (``record.size`` > last ``stop``) are the caller's to send.
+            chunk_time: simulated seconds per chunk.
         """
         n = self.kinematics.n
-        n_ctrl = int(math.ceil(self.scenario.end_time / self.control_dt - 1e-9))
+        n_ctrl = self.control_steps
+        chunk = max(1, int(round(chunk_time / self.control_dt)))
+        sent = 0
         rec = RunTrace.allocate(self.kinematics.joint_names, n_ctrl)
         self.record = rec
         st = _RunState(
@@ -136,6 +157,9 @@ class Simulation:
                 self._physics_steps(st, qdot)
                 if progress is not None:
                     progress(float(self.data.time))
+                if on_chunk is not None and k + 1 - sent >= chunk and k + 1 < n_ctrl:
+                    on_chunk(rec, sent, k + 1, sorted(st.events.values(), key=lambda e: e.time))
+                    sent = k + 1
             self.complete = True
         except KeyboardInterrupt:
             self.complete = False
@@ -287,6 +311,11 @@ def _failures(sc: Scenario, kin: ArmKinematics) -> list[FailureSpec]:
     names = [f.joint for f in failures]
     if len(set(names)) != len(names):
         raise ScenarioError(f"a joint fails twice: {names}", source=src, field="[[failures]]")
+    if names and len(set(names)) == kin.n:
+        raise ScenarioError(
+            f"locks every arm joint ({', '.join(names)}): nothing is left to move the end effector; "
+            "at least one joint must keep working", source=src, field="[[failures]]",
+        )
     failures.sort(key=lambda f: f.time)
     return failures
 

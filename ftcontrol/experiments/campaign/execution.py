@@ -15,8 +15,6 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
-from threadpoolctl import threadpool_limits
-
 import ftcontrol
 from ftcontrol.errors import InputError
 from ftcontrol.experiments.campaign.plan import CampaignPlan, Cell
@@ -26,8 +24,13 @@ from ftcontrol.experiments.campaign.store import (
     ResultsWriter,
     flatten_summary,
     prepare_out_dir,
+    rewrite_results,
+    scan_results,
     write_manifest,
 )
+from ftcontrol.experiments.campaign.provenance import FolderLock
+from ftcontrol.experiments.workers import init_worker, stop_pool
+from ftcontrol.io.signals import busy, deferred
 from ftcontrol.sim.scenario import Scenario, load_scenario
 
 __all__ = ["BACKENDS", "WORKER_THREAD_ENV", "execute_local", "execute_ray", "run_campaign", "run_cell"]
@@ -82,16 +85,11 @@ def run_cell(scenario_path: str, cell: Cell) -> dict[str, Any]:
 def _run_cell_payload(payload: tuple[str, dict[str, Any]]) -> dict[str, Any]:
     """Picklable worker entry point: ``(scenario path, asdict(cell))``."""
     path, c = payload
-    return run_cell(path, Cell(c["cell_id"], c["strategy"], tuple(c["joints"]), c["time"], c["seed"]))
+    with busy():
+        return run_cell(path, Cell(c["cell_id"], c["strategy"], tuple(c["joints"]), c["time"], c["seed"]))
 
 
 # ---------------------------------------------------------------------------- local backend
-def _init_worker() -> None:
-    """Process-pool initializer: one BLAS/OpenMP thread in this worker process
-    (threadpoolctl limits the thread pools of the libraries already loaded)."""
-    threadpool_limits(limits=1)
-
-
 def execute_local(path: str, cells: Sequence[Cell], workers: int, on_row: OnRow) -> None:
     """Run ``cells`` of the scenario file ``path`` in this process (``workers == 1``) or in
     ``workers`` spawned processes; ``on_row`` receives each row as it finishes."""
@@ -100,7 +98,7 @@ def execute_local(path: str, cells: Sequence[Cell], workers: int, on_row: OnRow)
             on_row(run_cell(path, c))
         return
     ctx = multiprocessing.get_context("spawn")
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker)
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=init_worker)
     try:
         pending = {pool.submit(_run_cell_payload, (path, asdict(c))) for c in cells}
         while pending:
@@ -108,7 +106,7 @@ def execute_local(path: str, cells: Sequence[Cell], workers: int, on_row: OnRow)
             for f in done:
                 on_row(f.result())
     except BaseException:
-        pool.shutdown(wait=False, cancel_futures=True)
+        stop_pool(pool)  # cancel, SIGTERM the workers, kill the stragglers: back within seconds
         raise
     pool.shutdown(wait=True)
 
@@ -236,11 +234,18 @@ def run_campaign(
         ``backend="ray"`` without Ray installed.
     """
     _check_options(workers, backend)
-    todo = prepare_out_dir(plan, resume)
     if backend == "ray":
         _require_ray()
-    plan.out_dir.mkdir(parents=True, exist_ok=True)
-    write_manifest(plan)
-    _execute(plan, todo, workers, backend, address, show)
-    write_report(plan.out_dir, show=show)
+    if not resume:
+        plan.out_dir.mkdir(parents=True, exist_ok=True)
+    elif not plan.out_dir.is_dir():
+        raise InputError("nothing to resume: no such folder", field=str(plan.out_dir))
+    with FolderLock(plan.out_dir):  # a second campaign or resume on this folder is refused
+        todo = prepare_out_dir(plan, resume, show=show)
+        write_manifest(plan)
+        _execute(plan, todo, workers, backend, address, show)
+        with deferred():  # the rows in cell order, and the report, never half-written
+            res = plan.out_dir / "results.csv"
+            rewrite_results(res, scan_results(res, {c.cell_id for c in plan.cells}).rows)
+            write_report(plan.out_dir, show=show)
     return plan.out_dir / "results.csv"

@@ -16,7 +16,19 @@ from typing import Any
 from ftcontrol.errors import InputError
 from ftcontrol.sim.scenario import Scenario, load_scenario
 
-__all__ = ["CampaignPlan", "Cell", "parse_times", "plan_cells", "resolve_campaign"]
+__all__ = ["MAX_CELLS", "MAX_SEED", "MAX_SEEDS", "MAX_TIMES", "MAX_WORKERS", "CampaignPlan", "Cell", "parse_times",
+           "plan_cells", "resolve_campaign"]
+
+MAX_WORKERS = 256
+"""Largest ``--workers`` (worker processes)."""
+MAX_TIMES = 1000
+"""Largest number of failure times (``--times N`` or a list)."""
+MAX_SEED = 2**32 - 1
+"""Seeds are in ``0 .. MAX_SEED`` (numpy's seed range); ``--seed + --seeds - 1`` too."""
+MAX_SEEDS = 1000
+"""Largest ``--seeds``."""
+MAX_CELLS = 1_000_000
+"""Largest campaign grid."""
 
 
 # ---------------------------------------------------------------------------- cells
@@ -66,8 +78,8 @@ def parse_times(text: str, duration: float, end_time: float, *, field: str = "--
             n = int(s)
         except ValueError:
             raise InputError(f"not an integer count or a list of seconds: {s!r}", field=field) from None
-        if n < 1:
-            raise InputError(f"the number of failure times must be >= 1, got {n} (empty grid)", field=field)
+        if not 1 <= n <= MAX_TIMES:
+            raise InputError(f"the number of failure times must be in 1..{MAX_TIMES}, got {n}", field=field)
         return [duration * (k + 0.5) / n for k in range(n)]
     out: list[float] = []
     for tok in s.split(","):
@@ -83,6 +95,8 @@ def parse_times(text: str, duration: float, end_time: float, *, field: str = "--
         out.append(t)
     if not out:
         raise InputError("no failure time given (empty grid)", field=field)
+    if len(out) > MAX_TIMES:
+        raise InputError(f"at most {MAX_TIMES} failure times, got {len(out)}", field=field)
     if len({f"{t:.3f}" for t in out}) != len(out):
         raise InputError(f"repeated failure time (times are compared to the millisecond): {s}", field=field)
     return out
@@ -125,6 +139,8 @@ def plan_cells(
             for js in sets:
                 for t in times:
                     cells.append(Cell.make(s, js, float(t), seed))
+    if len(cells) > MAX_CELLS:
+        raise InputError(f"{len(cells)} cells: more than {MAX_CELLS}", field="campaign")
     ids = [c.cell_id for c in cells]
     if len(set(ids)) != len(ids):
         raise InputError("two cells have the same id (failure times closer than 1 ms)", field="--times")
@@ -186,6 +202,16 @@ def _check_failures(failures: int, n: int, m: int, source: str) -> None:
         )
 
 
+def _check_seeds(seed: int, seeds: int) -> None:
+    """``--seed`` in 0..MAX_SEED, ``--seeds`` in 1..MAX_SEEDS, the last seed in range too."""
+    if not 0 <= seed <= MAX_SEED:
+        raise InputError(f"must be in 0..{MAX_SEED}, got {seed}", field="--seed")
+    if not 1 <= seeds <= MAX_SEEDS:
+        raise InputError(f"must be in 1..{MAX_SEEDS}, got {seeds}", field="--seeds")
+    if seed + seeds - 1 > MAX_SEED:
+        raise InputError(f"the last seed {seed + seeds - 1} exceeds {MAX_SEED}", field="--seeds")
+
+
 def resolve_campaign(
     scenario_path: str | Path,
     *,
@@ -218,8 +244,7 @@ def resolve_campaign(
     _check_failures(failures, kin.n, kin.m, str(p))
     jl = _parse_joints(joints, names, failures)
     tl = parse_times(times, sc.duration, sc.end_time) if isinstance(times, str) else [float(t) for t in times]
-    if seeds < 1:
-        raise InputError(f"must be >= 1, got {seeds} (empty grid)", field="--seeds")
+    _check_seeds(seed, seeds)
     strat_ok = select_strategies(strat_list, kin.n - kin.m, source=base.source, quiet=quiet)
     cells = plan_cells(sc, strat_ok, jl, tl, failures, seeds, seed)
     arguments = {

@@ -7,20 +7,28 @@ See :mod:`ftcontrol.experiments.campaign` for the formats.
 from __future__ import annotations
 
 import csv
+import hashlib
+import io
 import json
 import math
 import os
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from ftcontrol.errors import InputError
 from ftcontrol.experiments.campaign.plan import CampaignPlan, Cell
-from ftcontrol.io.atomic import atomic_write_json
+from ftcontrol.io.atomic import atomic_write_json, atomic_write_text
 from ftcontrol.io.summary import csv_value
 
 __all__ = [
     "ALL_COLUMNS",
     "CAMPAIGN_FORMAT",
+    "CHECKSUM_COLUMN",
+    "FILE_COLUMNS",
+    "ResultsScan",
+    "row_checksum",
+    "scan_results",
     "CELL_COLUMNS",
     "METRIC_COLUMNS",
     "TIMING_COLUMNS",
@@ -32,6 +40,7 @@ __all__ = [
     "prepare_out_dir",
     "read_manifest",
     "read_results",
+    "rewrite_results",
     "write_manifest",
 ]
 
@@ -57,6 +66,14 @@ TIMING_COLUMNS: tuple[str, ...] = ("wall_time", "realtime_factor")
 """Columns that depend on the machine's speed (excluded from reproducibility checks)."""
 
 ALL_COLUMNS: tuple[str, ...] = (*CELL_COLUMNS, *METRIC_COLUMNS, "error")
+"""The columns of a row's content (the checksum covers them)."""
+
+CHECKSUM_COLUMN = "checksum"
+"""Last column of every row: the first 16 hex digits of the SHA-256 of the row's other
+cells as written, joined by ``\x1f``; a torn, edited or garbage row does not match."""
+
+FILE_COLUMNS: tuple[str, ...] = (*ALL_COLUMNS, CHECKSUM_COLUMN)
+"""The header of ``results.csv``."""
 
 
 # ---------------------------------------------------------------------------- results.csv
@@ -76,13 +93,82 @@ def flatten_summary(summary: dict[str, Any]) -> dict[str, Any]:
     return {k: flat.get(k) for k in METRIC_COLUMNS}
 
 
+def row_checksum(cells: list[str]) -> str:
+    """The checksum of a row's written cells (see :data:`CHECKSUM_COLUMN`)."""
+    return hashlib.sha256("\x1f".join(cells).encode("utf-8", "surrogateescape")).hexdigest()[:16]
+
+
+@dataclass
+class ResultsScan:
+    """A validated read of ``results.csv``.
+
+    Attributes:
+        rows: the valid rows (first of each cell id), in file order.
+        damaged: lines that are not a valid row (torn, edited, garbage, wrong width).
+        duplicates: valid rows repeating a cell id already read.
+        unknown: valid rows of a cell id not in the plan.
+        header_ok: the first line is the header.
+    """
+
+    rows: list[dict[str, str]]
+    damaged: int = 0
+    duplicates: int = 0
+    unknown: int = 0
+    header_ok: bool = True
+
+    @property
+    def clean(self) -> bool:
+        """No damaged, duplicated or unknown row, and the header in place."""
+        return self.header_ok and not (self.damaged or self.duplicates or self.unknown)
+
+
+def scan_results(path: Path, cell_ids: set[str] | None = None) -> ResultsScan:
+    """Read ``results.csv`` line by line, keeping only rows whose checksum matches (and,
+    with ``cell_ids``, whose cell is in the plan); each cell's first valid row wins."""
+    p = Path(path)
+    if not p.exists():
+        return ResultsScan([], header_ok=False)
+    text = p.read_bytes().decode("utf-8", "surrogateescape")
+    lines = text.split("\n")
+    torn = lines.pop() if lines else ""  # after the last newline: "" or a torn row
+    scan = ResultsScan([], damaged=int(bool(torn.strip())), header_ok=bool(lines) and lines[0] == ",".join(FILE_COLUMNS))
+    seen: set[str] = set()
+    for line in lines:
+        if line == ",".join(FILE_COLUMNS):
+            continue
+        try:
+            cells = next(csv.reader([line]))
+        except (csv.Error, StopIteration):
+            cells = []
+        if len(cells) != len(FILE_COLUMNS) or cells[-1] != row_checksum(cells[:-1]):
+            scan.damaged += 1 if line.strip() else 0
+            continue
+        row = dict(zip(ALL_COLUMNS, cells[:-1]))
+        cid = row["cell_id"]
+        if cell_ids is not None and cid not in cell_ids:
+            scan.unknown += 1
+        elif cid in seen:
+            scan.duplicates += 1
+        else:
+            seen.add(cid)
+            scan.rows.append(row)
+    return scan
+
+
 def read_results(path: Path) -> list[dict[str, str]]:
-    """Rows of a ``results.csv`` (strings; a torn last line without newline is ignored)."""
-    text = Path(path).read_text(encoding="utf-8")
-    if text and not text.endswith("\n"):
-        text = text[: text.rfind("\n") + 1]
-    rows = list(csv.DictReader(text.splitlines()))
-    return [r for r in rows if r.get("cell_id")]
+    """The valid rows of a ``results.csv`` (strings; see :func:`scan_results`)."""
+    return scan_results(path).rows
+
+
+def rewrite_results(path: Path, rows: list[dict[str, str]]) -> None:
+    """Replace ``results.csv`` atomically by its header and ``rows`` (sorted by cell id)."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(FILE_COLUMNS)
+    for r in sorted(rows, key=lambda r: r["cell_id"]):
+        cells = [r.get(k, "") for k in ALL_COLUMNS]
+        w.writerow([*cells, row_checksum(cells)])
+    atomic_write_text(path, buf.getvalue())
 
 
 def num(s: str | None) -> float:
@@ -98,7 +184,8 @@ def flag(s: str | None) -> bool:
 
 
 class ResultsWriter:
-    """Append rows to ``results.csv``; header written once, flushed after each row."""
+    """Append rows (with their checksum) to ``results.csv``; header written once, each row
+    flushed and synced. Open it only after :func:`prepare_out_dir` (which repairs the file)."""
 
     def __init__(self, path: Path) -> None:
         self.path = path
@@ -111,11 +198,12 @@ class ResultsWriter:
         self.fh = open(path, "a", encoding="utf-8", newline="")
         self.w = csv.writer(self.fh, lineterminator="\n")
         if fresh:
-            self.w.writerow(ALL_COLUMNS)
+            self.w.writerow(FILE_COLUMNS)
             self.fh.flush()
 
     def write(self, row: dict[str, Any]) -> None:
-        self.w.writerow([csv_value(row.get(k)) for k in ALL_COLUMNS])
+        cells = [csv_value(row.get(k)) for k in ALL_COLUMNS]
+        self.w.writerow([*cells, row_checksum(cells)])
         self.fh.flush()
         os.fsync(self.fh.fileno())
 
@@ -124,12 +212,21 @@ class ResultsWriter:
 
 # ---------------------------------------------------------------------------- campaign.json
 def campaign_manifest(plan: CampaignPlan) -> dict[str, Any]:
-    """The ``campaign.json`` content of ``plan``."""
+    """The ``campaign.json`` content of ``plan`` (with the hashes of the scenario, of the
+    model and every file it includes, and the package version)."""
+    from ftcontrol import __version__
+    from ftcontrol.experiments.campaign.provenance import model_digest
+
+    digest, files = model_digest(plan.scenario.model_path)
     return {
         "format": CAMPAIGN_FORMAT,
         "scenario": str(plan.scenario_path),
         "scenario_name": plan.scenario.display_name,
         "scenario_sha256": plan.scenario_sha256,
+        "model": str(plan.scenario.model_path),
+        "model_sha256": digest,
+        "model_files": files,
+        "ftcontrol_version": __version__,
         "arguments": plan.arguments,
         "joints_of_arm": list(plan.joint_names),
         "cells": len(plan.cells),
@@ -150,13 +247,40 @@ def read_manifest(out_dir: str | Path) -> dict[str, Any]:
     return json.loads((Path(out_dir) / "campaign.json").read_text(encoding="utf-8"))
 
 
-def prepare_out_dir(plan: CampaignPlan, resume: bool) -> list[Cell]:
+def _check_manifest(plan: CampaignPlan, man: dict[str, Any]) -> None:
+    """The folder's campaign is this plan's: same scenario, model files, version, arguments."""
+    out = plan.out_dir
+    if man.get("scenario_sha256") != plan.scenario_sha256:
+        raise InputError(
+            f"cannot resume: the results are from another scenario (or it changed since): {man.get('scenario')}",
+            field=str(out),
+        )
+    now = campaign_manifest(plan)
+    if man.get("model_sha256") != now["model_sha256"]:
+        old_files, new_files = man.get("model_files") or {}, now["model_files"]
+        changed = [k for k in sorted(set(old_files) | set(new_files)) if old_files.get(k) != new_files.get(k)]
+        raise InputError(f"cannot resume: the model changed since the campaign started "
+                         f"({', '.join(changed[:4]) or 'model files'})", field=str(out))
+    if man.get("ftcontrol_version") != now["ftcontrol_version"]:
+        raise InputError(f"cannot resume: the results were made by ftcontrol {man.get('ftcontrol_version')}, "
+                         f"this is {now['ftcontrol_version']}", field=str(out))
+    if man.get("arguments") != plan.arguments:
+        old, new = man.get("arguments") or {}, plan.arguments
+        diff = [k for k in sorted(set(old) | set(new)) if old.get(k) != new.get(k)]
+        raise InputError(f"cannot resume with other arguments (differ: {', '.join(diff)})", field=str(out))
+
+
+def prepare_out_dir(plan: CampaignPlan, resume: bool, *, show: bool = False) -> list[Cell]:
     """Check the output folder against the plan; return the cells still to run.
 
+    On ``resume`` every row of ``results.csv`` is validated (:func:`scan_results`); a file
+    with damaged, duplicated or foreign rows or a missing header is rewritten with its
+    valid rows only, and the cells without a valid row are run again.
+
     Raises:
-        InputError: existing results without ``resume``; on ``resume``, a missing
-        ``campaign.json`` or one from another scenario / other arguments. Nothing is
-        modified in these cases.
+        InputError: existing results without ``resume``; on ``resume``, a missing or
+        unreadable ``campaign.json``, or one from another scenario, model, package version
+        or other arguments. Nothing is modified in these cases.
     """
     out = plan.out_dir
     man_path, res_path = out / "campaign.json", out / "results.csv"
@@ -169,16 +293,17 @@ def prepare_out_dir(plan: CampaignPlan, resume: bool) -> list[Cell]:
         raise InputError("nothing to resume: no campaign.json (run without --resume)", field=str(out))
     try:
         man = json.loads(man_path.read_text(encoding="utf-8"))
-    except (OSError, json.JSONDecodeError) as exc:
+        if not isinstance(man, dict):
+            raise ValueError("not a JSON object")
+    except (OSError, ValueError, RecursionError) as exc:
         raise InputError(f"unreadable campaign.json ({exc})", field=str(out)) from None
-    if man.get("scenario_sha256") != plan.scenario_sha256:
-        raise InputError(
-            f"cannot resume: the results are from another scenario (or it changed since): {man.get('scenario')}",
-            field=str(out),
-        )
-    if man.get("arguments") != plan.arguments:
-        old, new = man.get("arguments") or {}, plan.arguments
-        diff = [k for k in sorted(set(old) | set(new)) if old.get(k) != new.get(k)]
-        raise InputError(f"cannot resume with other arguments (differ: {', '.join(diff)})", field=str(out))
-    done = {r["cell_id"] for r in read_results(res_path)} if res_path.exists() else set()
+    _check_manifest(plan, man)
+    scan = scan_results(res_path, {c.cell_id for c in plan.cells})
+    if res_path.exists() and not scan.clean:
+        if show:
+            print(f"results.csv: kept {len(scan.rows)} valid rows; dropped {scan.damaged} damaged, "
+                  f"{scan.duplicates} duplicated, {scan.unknown} unknown"
+                  + ("" if scan.header_ok else "; header restored"))
+        rewrite_results(res_path, scan.rows)
+    done = {r["cell_id"] for r in scan.rows}
     return [c for c in plan.cells if c.cell_id not in done]

@@ -1,0 +1,295 @@
+"""Stream a run to a Rerun recording while it is simulated, in chunks of simulated time.
+
+:class:`RecordingStreamer` owns one :class:`rerun.RecordingStream` whose sinks are the
+``.rrd`` file and, optionally, a live viewer (:func:`ftcontrol.io.rerun_live.open_live`).
+At the start it sends everything static (recording name and properties, blueprint, the
+arm's geometry, the target path, the series' styles); :meth:`RecordingStreamer.send` then
+sends the rows ``[start, stop)`` of the growing :class:`~ftcontrol.sim.trace.RunTrace`
+with one ``send_columns`` per entity, and :meth:`RecordingStreamer.finish` the closing
+properties (``complete``, ``control_steps``) and, for an interrupted run, the ERROR entry
+:data:`INCOMPLETE_MESSAGE`. Each chunk is flushed to the file, so a process killed
+(even with SIGKILL) loses at most the chunk being simulated; Rerun reads a file without
+its footer.
+
+The entities are those of :data:`ftcontrol.io.rerun_log.ENTITY_PATHS`; a whole run written
+at once (:func:`ftcontrol.io.rerun_log.write_recording`) is one chunk of this streamer, so
+a streamed and a batch recording hold the same data.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+import rerun as rr
+from numpy.typing import NDArray
+
+from ftcontrol.core.kinematics import ArmKinematics
+from ftcontrol.io.blueprint import make_blueprint, time_column
+from ftcontrol.io.rerun_arm import body_entities, moving_bodies, replay_kinematics, send_model_geometry
+from ftcontrol.sim.trace import FailureEvent, RunTrace
+
+__all__ = ["APPLICATION_ID", "INCOMPLETE_MESSAGE", "RecordingStreamer"]
+
+FloatArray = NDArray[np.float64]
+
+APPLICATION_ID = "ftcontrol"
+"""Rerun application id of every recording written here."""
+
+INCOMPLETE_MESSAGE = "run interrupted: recording incomplete"
+"""Text of the ERROR entry written at the last time of an incomplete run."""
+
+# A qualitative palette (Tableau 10) for per-joint series, as RGB.
+_PALETTE: tuple[tuple[int, int, int], ...] = (
+    (31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189),
+    (140, 86, 75), (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207),
+)
+_EE_COLOR = (255, 210, 0)
+_TARGET_COLOR = (0, 200, 255)
+_TARGET_PATH_COLOR = (120, 200, 255)
+_TRACE_COLOR = (255, 170, 0)
+_FAILURE_COLOR = (230, 20, 20)
+
+
+def _joint_color(i: int) -> tuple[int, int, int]:
+    return _PALETTE[i % len(_PALETTE)]
+
+
+def _f64(a: Any) -> FloatArray:
+    return np.asarray(a, dtype=np.float64)
+
+
+class RecordingStreamer:
+    """Send one run to a recording file (and a live viewer) chunk by chunk.
+
+    Args:
+        path: the ``.rrd`` file (its folder is created), or None for a live-only stream.
+        model, model_path, kinematics: the compiled model, its MJCF file, the arm.
+        recording_name: the name shown in the viewer.
+        target_path_points: ``(K, 3)`` points of the target path, drawn statically (None:
+            the target positions of the first chunk).
+        expected_steps: control steps of the whole run (sizes the trace segments).
+        geometry: log the arm's geometry and body poses.
+        live: an extra sink (``rr.GrpcSink``) streaming to a viewer, or None.
+    """
+
+    def __init__(
+        self,
+        path: Path | None,
+        *,
+        model: mujoco.MjModel,
+        model_path: Path,
+        kinematics: ArmKinematics,
+        recording_name: str,
+        target_path_points: np.ndarray | None = None,
+        expected_steps: int = 0,
+        geometry: bool = True,
+        live: Any = None,
+    ) -> None:
+        self.model, self.kin, self.geometry = model, kinematics, geometry
+        self.names = tuple(kinematics.joint_names)
+        self.model_path = model_path
+        self.path_points = target_path_points
+        self.B = max(16, int(math.ceil(math.sqrt(max(expected_steps, 1)))))
+        reach = float(kinematics.reach)
+        self.marker_radius = max(0.01, 0.012 * reach)
+        self.failure_radius = max(0.08, 0.035 * reach)
+        self.has_ori = bool(kinematics.task.has_orientation)
+        self._styled: set[str] = set()
+        self._events_sent: set[tuple[str, str]] = set()
+        self._last_time: float | None = None
+        self.rec = rr.RecordingStream(APPLICATION_ID)
+        self.rec.set_log_tick_enabled(False)
+        self.rec.set_log_time_enabled(False)
+        sinks: list[Any] = []
+        if path is not None:
+            Path(path).parent.mkdir(parents=True, exist_ok=True)
+            sinks.append(rr.FileSink(str(path)))
+        if live is not None:
+            sinks.append(live)
+        self.rec.set_sinks(*sinks)
+        self.flush_timeout = 10.0 if live is not None else 1e38  # a vanished viewer must not block the run
+        self.sent = 0
+        self._moving = moving_bodies(model, kinematics)
+        self._bodies: list[str] = []
+        self._header(recording_name)
+
+    # ------------------------------------------------------------------ static part
+    def _header(self, recording_name: str) -> None:
+        rec = self.rec
+        rec.send_recording_name(recording_name)
+        self._properties(complete=False, steps=0)
+        rec.send_blueprint(make_blueprint(has_orientation=self.has_ori), make_active=True, make_default=True)
+        rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+
+    def _properties(self, *, complete: bool, steps: int) -> None:
+        self.rec.send_property(
+            "ftcontrol",
+            rr.AnyValues(
+                model_path=str(self.model_path), site=self.kin.site_name, task=str(self.kin.task),
+                joints=",".join(self.names), control_steps=int(steps), complete=bool(complete),
+            ),
+        )
+
+    def _first_chunk(self, record: RunTrace, t: FloatArray, start: int, stop: int) -> None:
+        """Geometry, static bodies and target path (once, with the first rows)."""
+        rec = self.rec
+        if self.geometry:
+            self._bodies = send_model_geometry(rec, self.model, float(t[start]) if stop > start else 0.0)
+            replay = replay_kinematics(self.model, self.kin, _f64(record.q[start:start + 1]))
+            for b, entity in enumerate(self._bodies):
+                if not self._moving[b] and replay.rows.size:
+                    rec.log(entity, rr.Transform3D(translation=replay.xpos[0, b], quaternion=replay.xquat_xyzw[0, b]),
+                            static=True)
+        elif not self._bodies:
+            self._bodies = body_entities(self.model)
+        pts = _f64(record.target_pos[start:stop] if self.path_points is None else self.path_points).reshape(-1, 3)
+        pts = pts[np.all(np.isfinite(pts), axis=1)]
+        if pts.shape[0] >= 2:
+            rec.log("world/target_path", rr.LineStrips3D([pts], colors=[_TARGET_PATH_COLOR],
+                                                         radii=rr.Radius.ui_points(1.5)), static=True)
+        elif pts.shape[0] == 1:
+            rec.log("world/target_path", rr.Points3D(pts, colors=[_TARGET_PATH_COLOR], radii=self.marker_radius),
+                    static=True)
+
+    def _style(self, entity: str, archetype: Any) -> None:
+        if entity not in self._styled:
+            self._styled.add(entity)
+            self.rec.log(entity, archetype, static=True)
+
+    # ------------------------------------------------------------------ chunks
+    def send(self, record: RunTrace, start: int, stop: int, events: Sequence[FailureEvent] = ()) -> None:
+        """Send rows ``[start, stop)`` of ``record`` (and the failure events known so far)."""
+        if stop <= start:
+            return
+        t = _f64(record.t)
+        if start == 0 or self._last_time is None:
+            self._first_chunk(record, t, start, stop)
+        tc = t[start:stop]
+        replay = replay_kinematics(self.model, self.kin, _f64(record.q[start:stop]))
+        if self.geometry:
+            self._send_bodies(replay, tc)
+        self._send_points(record, start, stop, tc)
+        self._send_failures(events, replay, tc)
+        self._send_series(record, start, stop, tc)
+        self._last_time = float(tc[-1])
+        self.sent = stop
+        self.rec.flush(timeout_sec=self.flush_timeout)
+
+    def _send_bodies(self, replay: Any, tc: FloatArray) -> None:
+        bt = tc[replay.rows]
+        if not bt.size:
+            return
+        for b, entity in enumerate(self._bodies):
+            if self._moving[b]:
+                self.rec.send_columns(entity, indexes=[time_column(bt)], columns=rr.Transform3D.columns(
+                    translation=replay.xpos[:, b], quaternion=replay.xquat_xyzw[:, b]))
+
+    def _send_points(self, record: RunTrace, start: int, stop: int, tc: FloatArray) -> None:
+        rec = self.rec
+        for entity, arr, color, radius in (
+            ("world/ee", record.ee_pos, _EE_COLOR, self.marker_radius),
+            ("world/target", record.target_pos, _TARGET_COLOR, self.marker_radius * 0.8),
+        ):
+            pts = _f64(arr[start:stop])
+            ok = np.flatnonzero(np.all(np.isfinite(pts), axis=1))
+            if ok.size:
+                self._style(entity, rr.Points3D.from_fields(colors=[color], radii=radius))
+                rec.send_columns(entity, indexes=[time_column(tc[ok])], columns=rr.Points3D.columns(positions=pts[ok]))
+        self._send_trace(_f64(record.ee_pos), _f64(record.t), start, stop)
+
+    def _send_trace(self, ee: FloatArray, t: FloatArray, start: int, stop: int) -> None:
+        """The end-effector trace as a line strip growing with time, in segments.
+
+        Row ``j`` belongs to segment ``k = 0`` if ``j = 0`` else ``(j - 1) // B``; segment
+        ``k`` starts at row ``k B``, and at row ``j`` holds the points ``[k B, j]``. The data
+        sent is ``O(T B)`` instead of ``O(T^2)``, with ``B ~ sqrt(T)``.
+        """
+        B = self.B
+        pts32 = ee.astype(np.float32)
+        rows = np.arange(start, stop)
+        seg = np.where(rows == 0, 0, (rows - 1) // B)
+        for k in np.unique(seg):
+            ends = rows[seg == k]
+            strips = [p[np.all(np.isfinite(p), axis=1)] for p in (pts32[k * B: e + 1] for e in ends)]
+            entity = f"world/traced_path/seg{int(k):04d}"
+            self._style(entity, rr.LineStrips3D.from_fields(colors=[_TRACE_COLOR], radii=rr.Radius.ui_points(2.0)))
+            self.rec.send_columns(entity, indexes=[time_column(t[ends])], columns=rr.LineStrips3D.columns(strips=strips))
+
+    def _send_failures(self, events: Sequence[FailureEvent], replay: Any, tc: FloatArray) -> None:
+        n, last = len(self.names), float(tc[-1])
+        times: list[float] = []
+        texts: list[str] = []
+        for ev in events:
+            if (ev.joint, "fail") not in self._events_sent:
+                self._events_sent.add((ev.joint, "fail"))
+                r_txt = f"{ev.r_at_failure:.2f}" if math.isfinite(ev.r_at_failure) else "n/a"
+                times.append(float(ev.time))
+                texts.append(f"joint {ev.joint} {ev.mode} at t={ev.time:.2f} s, angle {ev.locked_angle:.2f} rad, "
+                             f"r={r_txt} before failure")
+            delayed = not math.isclose(ev.detected_time, ev.time, rel_tol=0.0, abs_tol=1e-9)
+            if delayed and ev.detected_time <= last + 1e-9 and (ev.joint, "detect") not in self._events_sent:
+                self._events_sent.add((ev.joint, "detect"))
+                times.append(float(ev.detected_time))
+                texts.append(f"controller detected the failure of joint {ev.joint} at t={ev.detected_time:.2f} s "
+                             f"(delay {ev.detected_time - ev.time:.3f} s)")
+            sel = replay.rows[tc[replay.rows] >= ev.time - 1e-9]
+            if 0 <= ev.index < n and sel.size:
+                anchor = replay.xanchor[np.searchsorted(replay.rows, sel), ev.index]
+                entity = f"world/failures/{ev.joint}"
+                self._style(entity, rr.Points3D.from_fields(colors=[_FAILURE_COLOR], radii=self.failure_radius,
+                                                            labels=[f"{ev.joint} {ev.mode}"], show_labels=True))
+                self.rec.send_columns(entity, indexes=[time_column(tc[sel])],
+                                      columns=rr.Points3D.columns(positions=anchor))
+        self._send_events(times, texts, ["WARN"] * len(times))
+
+    def _send_events(self, times: list[float], texts: list[str], levels: list[str]) -> None:
+        if times:
+            order = np.argsort(np.asarray(times), kind="stable")
+            self.rec.send_columns("events", indexes=[time_column(np.asarray(times)[order])], columns=rr.TextLog.columns(
+                text=[texts[i] for i in order], level=[levels[i] for i in order]))
+
+    def _scalars(self, entity: str, tc: FloatArray, values: Any, *, name: str, color: tuple[int, int, int],
+                 step: bool = False) -> None:
+        self._style(entity, rr.SeriesLines(
+            names=name, colors=[color], widths=1.5,
+            interpolation_mode=rr.components.InterpolationMode.StepAfter if step else None))
+        self.rec.send_columns(entity, indexes=[time_column(tc)], columns=rr.Scalars.columns(scalars=_f64(values)))
+
+    def _send_series(self, record: RunTrace, a: int, b: int, tc: FloatArray) -> None:
+        q, r = _f64(record.q[a:b]), _f64(record.r[a:b])
+        for i, name in enumerate(self.names):
+            self._scalars(f"joints/q/{name}", tc, q[:, i], name=name, color=_joint_color(i))
+            self._scalars(f"measures/r/{name}", tc, r[:, i], name=f"r {name}", color=_joint_color(i))
+        self._scalars("measures/w", tc, record.w[a:b], name="w", color=(31, 119, 180))
+        self._scalars("measures/min_r", tc, record.min_r[a:b], name="min r", color=(214, 39, 40))
+        self._scalars("tracking/position_error", tc, record.pos_err[a:b], name="position error (m)",
+                      color=(44, 160, 44))
+        ori = _f64(record.ori_err[a:b])
+        if self.has_ori and np.any(np.isfinite(ori)) or "tracking/orientation_error" in self._styled:
+            self._scalars("tracking/orientation_error", tc, ori, name="orientation error (rad)", color=(148, 103, 189))
+        self._scalars("controller/slack", tc, record.slack[a:b], name="slack (task relaxed)", color=(255, 127, 14),
+                      step=True)
+
+    # ------------------------------------------------------------------ end
+    def finish(self, *, complete: bool, steps: int) -> None:
+        """Closing properties, the incomplete marker (if not ``complete``), flush, close."""
+        try:
+            self._properties(complete=complete, steps=steps)
+            if not complete:
+                self._send_events([self._last_time if self._last_time is not None else 0.0], [INCOMPLETE_MESSAGE],
+                                  ["ERROR"])
+            self.rec.flush(timeout_sec=self.flush_timeout)
+        finally:
+            self.rec.disconnect()
+
+    def close(self) -> None:
+        """Flush what was sent and close the sinks (no closing properties)."""
+        try:
+            self.rec.flush(timeout_sec=self.flush_timeout)
+        finally:
+            self.rec.disconnect()

@@ -1,0 +1,141 @@
+"""Stop signals handled alike: SIGINT, SIGTERM and SIGHUP become :class:`Interrupted`.
+
+:func:`install` (called by the command line and by worker processes) makes each of the three
+signals raise :class:`Interrupted`, a :class:`KeyboardInterrupt` carrying the signal number,
+so every ``except KeyboardInterrupt`` path (a run writing its partial recording and summary,
+a campaign keeping its finished rows) treats a scheduler's SIGTERM or a closed terminal's
+SIGHUP exactly like Ctrl-C. Only the first signal raises; later ones are remembered and
+ignored, so a second Ctrl-C cannot break the clean-up. Inside :func:`deferred` (the final
+writes of a run) a signal is held until the block ends, so it never tears a file.
+
+:func:`exit_status` is the conventional shell status ``128 + signum`` (130 for SIGINT, 143
+for SIGTERM, 129 for SIGHUP).
+
+:func:`watch_parent` (worker processes) starts a daemon thread that ends the worker when
+its parent process dies (its parent pid changes), so killing a campaign never leaves
+workers computing for minutes.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import threading
+import time
+from collections.abc import Iterator
+
+__all__ = ["STOP_SIGNALS", "Interrupted", "busy", "deferred", "exit_status", "install", "pending", "reset", "watch_parent"]
+
+STOP_SIGNALS: tuple[signal.Signals, ...] = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+"""The signals that stop a run, a comparison or a campaign."""
+
+
+class Interrupted(KeyboardInterrupt):
+    """A stop signal (SIGINT, SIGTERM or SIGHUP) received; ``signum`` says which."""
+
+    def __init__(self, signum: int = int(signal.SIGINT)) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = int(signum)
+
+
+class _State:
+    pending: int | None = None  # first signal received
+    raised: bool = False
+    depth: int = 0  # nesting of deferred() blocks
+    worker: bool = False  # a worker process: a signal while idle exits quietly
+    busy: int = 0  # nesting of busy() blocks (a worker's task)
+
+
+_state = _State()
+
+
+def _handler(signum: int, frame: object) -> None:
+    if _state.pending is not None:  # a second signal: already stopping; ignore it
+        return
+    _state.pending = int(signum)
+    if _state.worker and _state.busy == 0:  # an idle worker: nothing to save
+        os._exit(128 + int(signum))
+    if _state.depth == 0:
+        _state.raised = True
+        raise Interrupted(signum)
+
+
+def install(*, worker: bool = False) -> None:
+    """Make SIGINT, SIGTERM and SIGHUP raise :class:`Interrupted` (main thread only).
+
+    ``worker``: a pool worker, which exits at once (status ``128 + signum``) on a signal
+    received outside a :func:`busy` block.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        return
+    reset()
+    _state.worker = worker
+    for s in STOP_SIGNALS:
+        signal.signal(s, _handler)
+
+
+def reset() -> None:
+    """Forget a received signal (tests, or a new command in the same process)."""
+    _state.pending = None
+    _state.raised = False
+    _state.depth = 0
+
+
+def pending() -> int | None:
+    """The first stop signal received, or None."""
+    return _state.pending
+
+
+def exit_status(exc: BaseException | None = None) -> int:
+    """``128 + signum`` of the signal that stopped the process (130 for a plain Ctrl-C)."""
+    if isinstance(exc, Interrupted):
+        return 128 + exc.signum
+    return 128 + (_state.pending if _state.pending is not None else int(signal.SIGINT))
+
+
+@contextlib.contextmanager
+def deferred() -> Iterator[None]:
+    """Hold stop signals during the block (a final write); raise :class:`Interrupted` at its
+    end if one arrived and has not been raised yet."""
+    _state.depth += 1
+    try:
+        yield
+    finally:
+        _state.depth -= 1
+    if _state.depth == 0 and _state.pending is not None and not _state.raised:
+        _state.raised = True
+        raise Interrupted(_state.pending)
+
+
+@contextlib.contextmanager
+def busy() -> Iterator[None]:
+    """A worker's task: a stop signal raises :class:`Interrupted` inside it (so the task
+    writes its partial files); a task started after a signal is refused at once."""
+    if _state.pending is not None:
+        raise Interrupted(_state.pending)
+    _state.busy += 1
+    try:
+        yield
+    finally:
+        _state.busy -= 1
+
+
+def watch_parent(grace: float = 5.0, poll: float = 0.25) -> None:
+    """End this (worker) process when its parent dies.
+
+    A daemon thread polls :func:`os.getppid`; when it changes (the parent is gone and the
+    worker was re-parented), it sends this process SIGTERM (so a run in progress writes its
+    partial files) and, if the process is still alive ``grace`` seconds later, exits it.
+    """
+    parent = os.getppid()
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(poll)
+        with contextlib.suppress(OSError):
+            os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(grace)
+        os._exit(128 + int(signal.SIGTERM))
+
+    threading.Thread(target=watch, name="ftcontrol-parent-watch", daemon=True).start()

@@ -60,7 +60,7 @@ class ControllerConfig(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
     strategy: str = "relative-maximin"
-    rate: float = Field(default=100.0, gt=0)
+    rate: float = Field(default=100.0, ge=1.0, le=10_000.0)  # Hz: a real arm's control rates
     solver: str = "daqp"
     position_gain: float = Field(default=20.0, ge=0)
     orientation_gain: float = Field(default=20.0, ge=0)

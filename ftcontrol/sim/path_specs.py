@@ -88,6 +88,38 @@ def _nonzero(value: list[float]) -> list[float]:
     return value
 
 
+MAX_DURATION = 86_400.0
+"""Longest path (s): one day of simulated time (a run is also refused if it cannot fit in memory)."""
+MAX_SETTLE = 3_600.0
+"""Longest settle time (s)."""
+MAX_LENGTH = 100.0
+"""Largest radius / size / distance of a path (m): far beyond any arm's reach."""
+MAX_COORD = 1.0e4
+"""Largest |coordinate| of a position (m)."""
+MAX_DIRECTION = 1.0e6
+"""Largest |component| of a direction or quaternion before normalisation."""
+
+
+def _within(lo: float, hi: float, unit: str, *, lo_open: bool = False) -> Any:
+    """An after-validator: ``lo <(=) x <= hi``, else 'must be in (lo, hi] unit, got x'."""
+    def check(x: float) -> float:
+        if x > hi or x < lo or (lo_open and x == lo):
+            raise ValueError(f"must be in {'(' if lo_open else '['}{lo:g}, {hi:g}]{unit}, got {x!r}")
+        return x
+
+    return AfterValidator(check)
+
+
+def _components(bound: float) -> Any:
+    def check(v: list[float]) -> list[float]:
+        for x in v:
+            if abs(x) > bound:
+                raise ValueError(f"components must be in [-{bound:g}, {bound:g}], got {v!r}")
+        return v
+
+    return AfterValidator(check)
+
+
 Number = Annotated[float, BeforeValidator(_number)]
 # constraints before the BeforeValidator: they land in the JSON Schema (exclusiveMinimum,
 # minItems, ...) while the messages are the validators' own (they run first)
@@ -95,8 +127,18 @@ Positive = Annotated[float, Field(gt=0), BeforeValidator(_positive)]
 NonNegative = Annotated[float, Field(ge=0), BeforeValidator(_non_negative)]
 Vec3 = Annotated[list[Number], Field(min_length=3, max_length=3), BeforeValidator(_items(3))]
 Vec4 = Annotated[list[Number], Field(min_length=4, max_length=4), BeforeValidator(_items(4))]
-Direction = Annotated[Vec3, AfterValidator(_nonzero)]
-Quaternion = Annotated[Vec4, AfterValidator(_nonzero)]
+Direction = Annotated[Vec3, _components(MAX_DIRECTION), AfterValidator(_nonzero)]
+Quaternion = Annotated[Vec4, _components(MAX_DIRECTION), AfterValidator(_nonzero)]
+Position = Annotated[Vec3, _components(MAX_COORD)]
+Duration = Annotated[float, Field(gt=0, le=MAX_DURATION), BeforeValidator(_positive),
+                     _within(0.0, MAX_DURATION, " s", lo_open=True)]
+Settle = Annotated[float, Field(ge=0, le=MAX_SETTLE), BeforeValidator(_non_negative), _within(0.0, MAX_SETTLE, " s")]
+Length = Annotated[float, Field(gt=0, le=MAX_LENGTH), BeforeValidator(_positive),
+                   _within(1e-6, MAX_LENGTH, " m")]
+Tolerance = Annotated[float, Field(ge=0, le=1.0), BeforeValidator(_non_negative), _within(0.0, 1.0, " m")]
+AngleTolerance = Annotated[float, Field(ge=0, le=math.pi), BeforeValidator(_non_negative),
+                           _within(0.0, math.pi, " rad")]
+Turns = Annotated[float, Field(gt=0, le=1000), BeforeValidator(_positive), _within(0.0, 1000.0, "", lo_open=True)]
 
 
 def _unit(v: Sequence[float]) -> FloatArray:
@@ -131,14 +173,14 @@ class PathSpecBase(_Spec):
     """The keys every path type has: its length and how the run is judged."""
 
     type: str = Field(description="path type: hold, line, circle, figure-eight or waypoints")
-    duration: Positive = Field(description="length of the path in seconds (> 0)")
-    tolerance: NonNegative = Field(
+    duration: Duration = Field(description="length of the path in seconds (> 0)")
+    tolerance: Tolerance = Field(
         default=0.005, description="position tolerance in metres deciding `task_completed`"
     )
-    orientation_tolerance: NonNegative = Field(
+    orientation_tolerance: AngleTolerance = Field(
         default=0.05, description="orientation tolerance in radians deciding `task_completed` (pose tasks)"
     )
-    settle: NonNegative = Field(default=0.5, description="seconds simulated after the path ends")
+    settle: Settle = Field(default=0.5, description="seconds simulated after the path ends")
 
     @property
     def resolved_duration(self) -> float:
@@ -173,8 +215,8 @@ class LineSpec(PathSpecBase):
     (exactly one of the two); the orientation is held."""
 
     type: Literal["line"] = Field(description="straight line from the start position")
-    end: Vec3 | None = Field(default=None, description="end position [x, y, z] in metres, world frame")
-    offset: Vec3 | None = Field(default=None, description="end position relative to the start [dx, dy, dz] in metres")
+    end: Position | None = Field(default=None, description="end position [x, y, z] in metres, world frame")
+    offset: Position | None = Field(default=None, description="end position relative to the start [dx, dy, dz] in metres")
 
     @model_validator(mode="after")
     def _one_end(self) -> LineSpec:
@@ -191,12 +233,12 @@ class LineSpec(PathSpecBase):
 
 class _PlanarSpec(PathSpecBase):
     normal: Direction = Field(description="normal [x, y, z] of the curve's plane (nonzero; normalised)")
-    center: Vec3 | None = Field(
+    center: Position | None = Field(
         default=None,
         description="centre [x, y, z] in metres; if given, a start off the curve is blended onto it "
         "over the first 20 % of the duration",
     )
-    turns: Positive = Field(default=1.0, description="number of laps (> 0)")
+    turns: Turns = Field(default=1.0, description="number of laps (> 0)")
 
 
 class CircleSpec(_PlanarSpec):
@@ -205,7 +247,7 @@ class CircleSpec(_PlanarSpec):
     x, else y, on the plane); with ``center``, ``u`` points from it toward the start."""
 
     type: Literal["circle"] = Field(description="circle in the plane normal to `normal`")
-    radius: Positive = Field(description="radius in metres (> 0)")
+    radius: Length = Field(description="radius in metres (> 0)")
 
     def _build(self, p0: FloatArray, q0: FloatArray) -> CirclePath:
         normal = _unit(self.normal)
@@ -226,7 +268,7 @@ class FigureEightSpec(_PlanarSpec):
     at its crossing point, the start."""
 
     type: Literal["figure-eight"] = Field(description="figure eight in the plane normal to `normal`")
-    size: Positive = Field(description="half-width a in metres (> 0): the curve spans [-a, a] x [-a/2, a/2]")
+    size: Length = Field(description="half-width a in metres (> 0): the curve spans [-a, a] x [-a/2, a/2]")
 
     def _build(self, p0: FloatArray, q0: FloatArray) -> FigureEightPath:
         normal = _unit(self.normal)
@@ -240,7 +282,7 @@ class Waypoint(_Spec):
     the previous orientation is kept)."""
 
     time: Number = Field(description="seconds from the start; strictly increasing, the first > 0")
-    position: Vec3 = Field(description="position [x, y, z] in metres, world frame")
+    position: Position = Field(description="position [x, y, z] in metres, world frame")
     quat: Quaternion | None = Field(default=None, description="orientation [w, x, y, z] (nonzero; normalised)")
     rpy: Vec3 | None = Field(default=None, description="orientation as roll, pitch, yaw in radians (extrinsic x-y-z)")
 
@@ -262,7 +304,7 @@ class WaypointsSpec(PathSpecBase):
     a quintic time scaling per segment, orientations slerped along the shortest arc."""
 
     type: Literal["waypoints"] = Field(description="timed waypoints")
-    duration: Positive | None = Field(  # type: ignore[assignment]
+    duration: Duration | None = Field(  # type: ignore[assignment]
         default=None,
         description="length of the path in seconds, >= the last waypoint time (required in a scenario "
         "file; make_path defaults it to the last waypoint time); the last pose is held until then",

@@ -87,7 +87,7 @@ class ModelSection(_Strict):
         "or a list of indices/names of (x, y, z, rx, ry, rz)",
     )
     scale: float | None = Field(
-        default=None, gt=0, description="length L in metres scaling the measures (default: the arm's reach)"
+        default=None, ge=1e-3, le=1e3, description="length L in metres scaling the measures (default: the arm's reach)"
     )
     joints: list[str] | None = Field(default=None, description="arm joint names (default: every hinge/slide joint)")
 
@@ -107,9 +107,9 @@ class InitialSection(_Strict):
     optimize_from: Literal["q", "keyframe"] | None = Field(
         default=None, description='start of the self-motion with mode = "optimize" (default: q if given)'
     )
-    optimize_time: float = Field(default=3.0, gt=0, description="seconds of self-motion with mode = \"optimize\"")
+    optimize_time: float = Field(default=3.0, gt=0, le=600, description="seconds of self-motion with mode = \"optimize\"")
     noise: float = Field(
-        default=0.0, ge=0, description="rad, standard deviation of a perturbation of the start q seeded by `seed`"
+        default=0.0, ge=0, le=math.pi, description="rad, standard deviation of a perturbation of the start q seeded by `seed`"
     )
 
     _fin = field_validator("q", "optimize_time", "noise")(_finite)
@@ -135,10 +135,10 @@ class FailureSection(_Strict):
     """One ``[[failures]]`` entry: a joint that locks at ``time``."""
 
     joint: str = Field(description="name of the joint that fails")
-    time: float = Field(ge=0, description="failure time in seconds, within [0, duration + settle)")
+    time: float = Field(ge=0, le=90_000, description="failure time in seconds, within [0, duration + settle)")
     mode: Literal["locked"] = Field(default="locked", description="failure mode: the joint locks (brakes)")
     detection_delay: float = Field(
-        default=0.0, ge=0, description="seconds between the failure and the controller learning of it"
+        default=0.0, ge=0, le=3_600, description="seconds between the failure and the controller learning of it"
     )
 
     _fin = field_validator("time", "detection_delay")(_finite)
@@ -148,9 +148,13 @@ class Scenario(_Strict):
     """A validated scenario. ``source`` is the file it came from; ``model.path`` is
     resolved relative to it by :attr:`model_path`."""
 
-    name: str | None = Field(default=None, description="scenario name (default: the file's stem)")
+    name: str | None = Field(
+        default=None, min_length=1, max_length=80, pattern=r"^[A-Za-z0-9_+=@-][A-Za-z0-9._+=@-]*$",
+        description="scenario name, a label used as a folder name (letters, digits and ._+=@-, not starting "
+        "with a dot; default: the file's stem)",
+    )
     description: str = Field(default="", description="free text")
-    seed: int = Field(default=0, description="seed of the start-pose noise (campaigns vary it)")
+    seed: int = Field(default=0, ge=0, le=2**32 - 1, description="seed of the start-pose noise (campaigns vary it)")
     model: ModelSection = Field(description="the arm")
     path: PathSpec = Field(description="the end-effector target path, by type")
     controller: ControllerConfig = Field(default=ControllerConfig(), description="controller parameters")

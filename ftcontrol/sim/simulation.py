@@ -29,6 +29,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import mujoco
 import numpy as np
@@ -55,7 +56,8 @@ from ftcontrol.sim.trace import FailureEvent, RunTrace
 from ftcontrol.sim.trajectories import Path as TargetPath
 from ftcontrol.sim.trajectories import PathSample
 
-__all__ = ["FailureSpec", "Simulation", "build_simulation", "LOCK_SOLREF_FACTOR"]
+__all__ = ["FailureSpec", "RunEstimate", "Simulation", "build_simulation", "check_estimate", "estimate_run",
+           "LOCK_SOLREF_FACTOR"]
 
 FloatArray = NDArray[np.float64]
 
@@ -342,6 +344,45 @@ def _start_path(sc: Scenario, kin: ArmKinematics, d: mujoco.MjData) -> TargetPat
     return path
 
 
+class RunEstimate(NamedTuple):
+    """The size of a run before it starts: control and physics steps, trace memory (bytes)."""
+
+    control_steps: int
+    physics_steps: int
+    memory_bytes: int
+
+
+MAX_TRACE_BYTES = 2 * 1024**3
+"""Largest in-memory trace of one run (2 GiB); a longer run is refused before it starts."""
+MAX_PHYSICS_STEPS = 500_000_000
+"""Most physics steps of one run (hours of computing); more is refused before it starts."""
+
+
+def estimate_run(end_time: float, control_dt: float, substeps: int, n: int) -> RunEstimate:
+    """Steps and memory of a run of ``end_time`` s at ``control_dt`` s per control step
+    (``substeps`` physics steps each) of an ``n``-joint arm: the trace holds, per step,
+    ``19 + 4 n`` float64 and ``2 n + 2`` bool values (:class:`RunTrace`)."""
+    steps = int(math.ceil(end_time / control_dt - 1e-9))
+    return RunEstimate(steps, steps * substeps, steps * ((19 + 4 * n) * 8 + 2 * n + 2))
+
+
+def check_estimate(sc: Scenario, est: RunEstimate) -> None:
+    """Refuse a run that cannot fit (memory) or would compute for hours, or has no step."""
+    fld = "[path].duration"
+    if est.control_steps < 1:
+        raise ScenarioError("the run has no control step; raise the duration or [controller].rate", source=sc.source,
+                            field=fld)
+    if est.memory_bytes > MAX_TRACE_BYTES:
+        raise ScenarioError(
+            f"the run needs {est.control_steps} control steps ({est.memory_bytes / 1024**3:.1f} GiB of trace), more "
+            f"than the {MAX_TRACE_BYTES / 1024**3:.0f} GiB allowed; shorten duration + settle or lower the rate",
+            source=sc.source, field=fld)
+    if est.physics_steps > MAX_PHYSICS_STEPS:
+        raise ScenarioError(
+            f"the run needs {est.physics_steps:.3g} physics steps (more than {MAX_PHYSICS_STEPS:.0e}); "
+            "shorten duration + settle", source=sc.source, field=fld)
+
+
 def build_simulation(sc: Scenario, *, strategy: str | None = None) -> Simulation:
     """Validate everything that depends on the model and build the simulation.
 
@@ -366,6 +407,7 @@ def build_simulation(sc: Scenario, *, strategy: str | None = None) -> Simulation
     path = _start_path(sc, kin, d)
 
     substeps = max(1, int(round(1.0 / (config.rate * float(model.opt.timestep)))))
+    check_estimate(sc, estimate_run(sc.end_time, substeps * float(model.opt.timestep), substeps, kin.n))
     ctrl = FaultTolerantController(kin, config, vlim)
     return Simulation(sc, model, d, kin, ctrl, path, failures, q0, substeps, actuation, brake_ids)
 

@@ -24,6 +24,7 @@ import csv
 import io
 import math
 import multiprocessing
+import os
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
@@ -290,7 +291,8 @@ def _run_all(payloads: dict[str, _Payload], workers: int, show: bool) -> dict[st
             from ftcontrol.experiments.workers import init_worker, stop_pool
 
             ctx = multiprocessing.get_context("spawn")
-            pool = ProcessPoolExecutor(max_workers=min(workers, len(names)), mp_context=ctx, initializer=init_worker)
+            pool = ProcessPoolExecutor(max_workers=min(workers, len(names)), mp_context=ctx, initializer=init_worker,
+                               initargs=(os.getpid(),))
             try:
                 futs = {pool.submit(_run_one, payloads[s]): s for s in names}
                 for fut in as_completed(futs):

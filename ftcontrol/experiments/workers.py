@@ -23,10 +23,11 @@ from ftcontrol.io.signals import install, watch_parent
 __all__ = ["init_worker", "stop_pool"]
 
 
-def init_worker() -> None:
-    """Pool initializer: stop signals handled, parent watched, one BLAS thread."""
+def init_worker(parent: int | None = None) -> None:
+    """Pool initializer (``initargs=(os.getpid(),)``): stop signals handled, parent
+    watched, one BLAS thread."""
     install(worker=True)
-    watch_parent()
+    watch_parent(parent=parent)
     threadpool_limits(limits=1)
 
 

@@ -121,14 +121,35 @@ def busy() -> Iterator[None]:
         _state.busy -= 1
 
 
-def watch_parent(grace: float = 5.0, poll: float = 0.25) -> None:
+def _parent_death_signal(sig: int) -> None:
+    """Linux: ask the kernel to send ``sig`` to this process when its parent dies
+    (``prctl(PR_SET_PDEATHSIG)``; needs no Python thread to run). Elsewhere: nothing."""
+    import sys
+
+    if not sys.platform.startswith("linux"):
+        return
+    with contextlib.suppress(OSError, AttributeError):
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, int(sig), 0, 0, 0)  # PR_SET_PDEATHSIG = 1
+
+
+def watch_parent(grace: float = 5.0, poll: float = 0.25, parent: int | None = None) -> None:
     """End this (worker) process when its parent dies.
 
-    A daemon thread polls :func:`os.getppid`; when it changes (the parent is gone and the
-    worker was re-parented), it sends this process SIGTERM (so a run in progress writes its
-    partial files) and, if the process is still alive ``grace`` seconds later, exits it.
+    On Linux the kernel kills the worker when its parent dies (``PR_SET_PDEATHSIG``); as
+    well (and elsewhere), a daemon thread polls :func:`os.getppid`; when it changes (the
+    parent is gone and the worker was re-parented), it sends this process SIGTERM and, if
+    the process is still alive ``grace`` seconds later, exits it. ``parent``: the pid the
+    worker's parent had when it started the worker (a worker whose parent died while it was
+    starting exits at once).
     """
-    parent = os.getppid()
+    _parent_death_signal(signal.SIGKILL)
+    if parent is None:
+        parent = os.getppid()
+    elif os.getppid() != parent:  # the parent died while this worker was starting
+        os._exit(128 + int(signal.SIGTERM))
 
     def watch() -> None:
         while os.getppid() == parent:

@@ -98,7 +98,8 @@ def execute_local(path: str, cells: Sequence[Cell], workers: int, on_row: OnRow)
             on_row(run_cell(path, c))
         return
     ctx = multiprocessing.get_context("spawn")
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=init_worker)
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=init_worker,
+                               initargs=(os.getpid(),))
     try:
         pending = {pool.submit(_run_cell_payload, (path, asdict(c))) for c in cells}
         while pending:

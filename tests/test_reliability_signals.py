@@ -1,0 +1,171 @@
+"""Kill real ``ftcontrol`` processes and check what is left (issue 8, "Signals").
+
+Each test starts the real command line in a subprocess on a planar 3R scenario long enough
+to be interrupted (60 s of simulated time), waits until the run has started (its
+``summary.json`` says ``"status": "running"``), waits a random moment (seeded, so runs are
+reproducible), sends the signal and checks: the exit status, that the process ends within a
+few seconds, that every file is readable, that the partial results are marked partial and
+that no temporary file is left.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import ROOT, write_planar3r_scenario
+from ftcontrol.io.rerun_read import read_series, read_text_log
+
+pytestmark = pytest.mark.filterwarnings("ignore:RRD file has no footer")
+
+STATUS = {signal.SIGINT: 130, signal.SIGTERM: 143, signal.SIGHUP: 129}
+RNG = random.Random(8)
+
+
+def _env() -> dict[str, str]:
+    return {**os.environ, "PYTHONPATH": str(ROOT)}
+
+
+def _start(args: list[str], cwd: Path) -> subprocess.Popen[str]:
+    return subprocess.Popen([sys.executable, "-m", "ftcontrol.cli", *args], cwd=cwd, env=_env(), text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+
+
+def _wait_running(summary: Path, proc: subprocess.Popen[str], timeout: float = 60.0) -> None:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        assert proc.poll() is None, proc.communicate()
+        try:
+            if json.loads(summary.read_text())["status"] == "running":
+                return
+        except (OSError, ValueError, KeyError):
+            pass
+        time.sleep(0.05)
+    raise AssertionError("the run did not start")
+
+
+def _no_temp_files(folder: Path) -> None:
+    left = [p.name for p in folder.rglob("*") if ".tmp" in p.name or p.name.endswith(".partial.rrd")]
+    assert not left, left
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM, signal.SIGHUP], ids=lambda s: s.name)
+def test_run_stopped_by_signal_writes_partial_results(tmp_path: Path, sig: signal.Signals) -> None:
+    sc = write_planar3r_scenario(tmp_path, duration=60.0)
+    out = tmp_path / "out"
+    proc = _start(["run", str(sc), "--out", str(out)], tmp_path)
+    _wait_running(out / "summary.json", proc)
+    time.sleep(RNG.uniform(0.3, 1.5))
+    sent = time.monotonic()
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=20)
+    assert time.monotonic() - sent < 10.0, "the run must stop within a few seconds"
+    assert proc.returncode == STATUS[sig], err
+    assert "Traceback" not in err and "interrupted" in err
+    s = json.loads((out / "summary.json").read_text())
+    assert s["complete"] is False and s["status"] == "interrupted" and s["task_completed"] is False
+    assert 0 < s["control_steps"] < 6000
+    t, w = read_series(out / "run.rrd", "measures/w")
+    assert t.size == s["control_steps"]  # the whole partial run is in the recording
+    assert np.all(np.diff(t) > 0)
+    assert read_text_log(out / "run.rrd")[-1] == "run interrupted: recording incomplete"
+    _no_temp_files(out)
+
+
+def test_second_ctrl_c_does_not_corrupt(tmp_path: Path) -> None:
+    sc = write_planar3r_scenario(tmp_path, duration=60.0)
+    out = tmp_path / "out"
+    proc = _start(["run", str(sc), "--out", str(out)], tmp_path)
+    _wait_running(out / "summary.json", proc)
+    time.sleep(0.5)
+    proc.send_signal(signal.SIGINT)
+    time.sleep(0.01)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=20)
+    assert proc.returncode == 130 and "Traceback" not in err, err
+    s = json.loads((out / "summary.json").read_text())
+    assert s["complete"] is False
+    t, _ = read_series(out / "run.rrd", "measures/w")
+    assert t.size == s["control_steps"]
+    _no_temp_files(out)
+
+
+def test_sigkill_loses_at_most_the_last_chunk(tmp_path: Path) -> None:
+    sc = write_planar3r_scenario(tmp_path, duration=60.0)
+    out = tmp_path / "out"
+    proc = _start(["run", str(sc), "--out", str(out)], tmp_path)
+    _wait_running(out / "summary.json", proc)
+    time.sleep(2.5)
+    started = json.loads((out / "summary.json").read_text())
+    proc.kill()
+    proc.communicate(timeout=20)
+    assert started["status"] == "running" and started["complete"] is False  # never looks finished
+    partial = out / "run.partial.rrd"
+    assert partial.is_file() and not (out / "run.rrd").exists()
+    t, _ = read_series(partial, "measures/w")  # readable without its footer
+    assert t.size >= 100, "chunks of 1 s of simulated time reach the file while the run goes on"
+    np.testing.assert_allclose(np.diff(t), 0.01, atol=1e-9)
+
+
+def test_campaign_stopped_by_sigterm_ends_every_worker(tmp_path: Path) -> None:
+    sc = write_planar3r_scenario(tmp_path, duration=20.0)
+    out = tmp_path / "camp"
+    proc = _start(["campaign", str(sc), "--strategies", "min-norm,relative-maximin", "--times", "3", "--workers", "2",
+                   "--out", str(out)], tmp_path)
+    deadline = time.monotonic() + 60
+    while not (out / "campaign.json").exists() and time.monotonic() < deadline:
+        time.sleep(0.1)
+    time.sleep(2.0)
+    children = _children(proc.pid)
+    sent = time.monotonic()
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=30)
+    assert time.monotonic() - sent < 10.0
+    assert proc.returncode == 143 and "Traceback" not in err, err
+    time.sleep(0.5)
+    assert not [p for p in children if _alive(p)], "every worker process ends"
+    assert "--resume" in err
+
+
+def _children(pid: int) -> list[int]:
+    out = subprocess.run(["ps", "-o", "pid=", "--ppid", str(pid)], capture_output=True, text=True).stdout
+    return [int(x) for x in out.split()]
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    stat = Path(f"/proc/{pid}/stat")
+    return stat.exists() and stat.read_text().split()[2] != "Z"
+
+
+def test_workers_end_when_the_parent_is_killed(tmp_path: Path) -> None:
+    sc = write_planar3r_scenario(tmp_path, duration=20.0)
+    out = tmp_path / "camp"
+    proc = _start(["campaign", str(sc), "--strategies", "min-norm,relative-maximin", "--times", "3", "--workers", "2",
+                   "--out", str(out)], tmp_path)
+    deadline = time.monotonic() + 60
+    children: list[int] = []
+    while time.monotonic() < deadline and len(children) < 2:
+        time.sleep(0.2)
+        children = [c for c in _children(proc.pid) if Path(f"/proc/{c}/cmdline").exists()
+                    and b"spawn_main" in Path(f"/proc/{c}/cmdline").read_bytes()]
+    assert children, "workers started"
+    proc.kill()
+    proc.wait(timeout=20)  # (not communicate: the workers hold the pipes until they end)
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline and any(_alive(c) for c in children):
+        time.sleep(0.2)
+    assert not [c for c in children if _alive(c)], "workers watch their parent and end"
+    proc.communicate(timeout=20)

@@ -108,10 +108,11 @@ def run_scenario(
     if callable(out_dir):
         out_dir = out_dir()
     name = recording_name or f"{scenario.display_name} [{sim.controller.config.strategy}]"
-    streamer = _open_streamer(sim, out_dir, log, spawn, connect, name, on_live_message)
     summary_path = None if out_dir is None else out_dir / "summary.json"
-    if summary_path is not None:
-        atomic_write_json(summary_path, summary_of(sim, sim_empty_trace(sim), "running"))
+    with deferred(raise_at_end=False):  # a signal now stops the run before its first step
+        streamer = _open_streamer(sim, out_dir, log, spawn, connect, name, on_live_message)
+        if summary_path is not None:
+            atomic_write_json(summary_path, summary_of(sim, sim_empty_trace(sim), "running"))
 
     def on_chunk(rec: RunTrace, start: int, stop: int, events: list[Any]) -> None:
         if streamer is not None:
@@ -119,7 +120,13 @@ def run_scenario(
                 streamer.send(rec, streamer.sent, stop, events)
 
     try:
+        if pending() is not None:
+            raise Interrupted(pending() or int(signal.SIGINT))
         rec = _simulate(sim, progress, on_chunk, chunk_time)
+    except KeyboardInterrupt:  # before or around the simulation's own loop
+        sim.record = getattr(sim, "record", None) or sim_empty_trace(sim)
+        sim.complete = False
+        rec = sim.record
     except Exception as exc:  # a numerical failure: keep what was streamed, say why
         with deferred():
             _close_streamer(streamer, sim, out_dir, sim.record, complete=False)

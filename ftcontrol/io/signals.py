@@ -95,15 +95,16 @@ def exit_status(exc: BaseException | None = None) -> int:
 
 
 @contextlib.contextmanager
-def deferred() -> Iterator[None]:
+def deferred(*, raise_at_end: bool = True) -> Iterator[None]:
     """Hold stop signals during the block (a final write); raise :class:`Interrupted` at its
-    end if one arrived and has not been raised yet."""
+    end if one arrived and has not been raised yet (unless not ``raise_at_end``: the caller
+    then checks :func:`pending`)."""
     _state.depth += 1
     try:
         yield
     finally:
         _state.depth -= 1
-    if _state.depth == 0 and _state.pending is not None and not _state.raised:
+    if raise_at_end and _state.depth == 0 and _state.pending is not None and not _state.raised:
         _state.raised = True
         raise Interrupted(_state.pending)
 

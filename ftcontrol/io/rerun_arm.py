@@ -14,10 +14,12 @@ from numpy.typing import NDArray
 from rerun_loader_mjcf import MJCFLogger
 
 from ftcontrol.core.kinematics import ArmKinematics
-from ftcontrol.io.blueprint import TIMELINE, frame_points, make_blueprint, send_failure_marks, time_column
-from ftcontrol.sim.trace import RunTrace
+from ftcontrol.io.blueprint import TIMELINE, time_column
 
-__all__ = ["ARM_ROOT", "Replay", "arm_body_ids", "framing_points", "replay_kinematics", "send_geometry", "send_label", "send_view"]
+__all__ = [
+    "ARM_ROOT", "Replay", "arm_body_ids", "body_entities", "framing_points", "moving_bodies", "replay_kinematics",
+    "send_geometry", "send_label", "send_model_geometry",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -167,26 +169,6 @@ def send_geometry(rec: rr.RecordingStream, model: mujoco.MjModel, replay: Replay
             rec.log(entity, rr.Transform3D(translation=pos[0], quaternion=quat[0]), static=True)
 
 
-def send_view(rec: rr.RecordingStream, model: mujoco.MjModel, kinematics: ArmKinematics, record: RunTrace, replay: Replay,
-              target_path_points: FloatArray | None = None) -> None:
-    """The blueprint, its 3D camera framed on the arm over the run and the target path
-    (:func:`~ftcontrol.io.blueprint.frame_points`), and the failure marks on every plot."""
-    extra = [np.asarray(record.target_pos, dtype=np.float64), np.asarray(record.ee_pos, dtype=np.float64)]
-    if target_path_points is not None:
-        extra.append(np.asarray(target_path_points, dtype=np.float64))
-    ori = np.asarray(record.ori_err, dtype=np.float64)
-    rec.send_blueprint(
-        make_blueprint(has_orientation=bool(np.any(np.isfinite(ori))),
-                       framing=frame_points(framing_points(model, kinematics, replay, *extra))),
-        make_active=True, make_default=True,
-    )
-    fails = [(ev.joint, float(ev.time), float(ev.detected_time)) for ev in record.failures]
-    if fails and np.asarray(record.t).size:
-        send_failure_marks(rec, fails, {
-            "w": [record.w, record.min_r], "tracking": [record.pos_err, ori], "q": [record.q],
-        })
-
-
 def send_label(rec: rr.RecordingStream, entity: str, text: str, t: FloatArray, anchor: FloatArray, lift: float) -> None:
     """A white text label ``lift`` metres above ``anchor`` (``(k, 3)`` positions at times
     ``t``), on a point too small to see: readable whatever colour it sits on."""
@@ -194,3 +176,29 @@ def send_label(rec: rr.RecordingStream, entity: str, text: str, t: FloatArray, a
                                             show_labels=True), static=True)
     pos = np.asarray(anchor, dtype=np.float64) + np.array([0.0, 0.0, lift])
     rec.send_columns(entity, indexes=[time_column(np.asarray(t, dtype=np.float64))], columns=rr.Points3D.columns(positions=pos))
+
+
+def send_model_geometry(rec: rr.RecordingStream, model: mujoco.MjModel, t0: float) -> list[str]:
+    """The arm's geometry (static, at the start time ``t0``); returns each body's entity path
+    (index = body id), for streaming the poses with :func:`moving_bodies`."""
+    logger = _ArmGeometryLogger(model, entity_path_prefix=ARM_ROOT)
+    rec.set_time(TIMELINE, duration=min(t0, 0.0))
+    logger.log_model(recording=rec)
+    rec.reset_time()
+    return body_entities(model, logger)
+
+
+def body_entities(model: mujoco.MjModel, logger: Any = None) -> list[str]:
+    """Entity path of every body (index = body id), as :mod:`rerun_loader_mjcf` names them."""
+    logger = logger or _ArmGeometryLogger(model, entity_path_prefix=ARM_ROOT)
+    return [logger.paths.body_path(_body_name(model, b)) for b in range(model.nbody)]
+
+
+def moving_bodies(model: mujoco.MjModel, kinematics: ArmKinematics) -> NDArray[np.bool_]:
+    """``(nbody,)`` True for the bodies an arm joint moves (an arm joint on the body or on
+    one of its ancestors)."""
+    arm_bodies = {int(model.jnt_bodyid[j]) for j in kinematics.joint_ids}
+    moving = np.zeros(model.nbody, dtype=bool)
+    for b in range(1, model.nbody):  # parents come before children in MuJoCo's body order
+        moving[b] = b in arm_bodies or bool(moving[int(model.body_parentid[b])])
+    return moving

@@ -84,8 +84,11 @@ class _Actuation:
     kd: float = 50.0
 
     def split(self, kind: int) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
-        """Actuator ids and joint indices of the actuators of one kind."""
-        return self.act_ids[self.kind == kind], np.flatnonzero(self.kind == kind)
+        """Actuator ids and joint indices of the actuators of one kind (computed once)."""
+        cache: dict[int, tuple[NDArray[np.int64], NDArray[np.int64]]] = self.__dict__.setdefault("_split", {})
+        if kind not in cache:
+            cache[kind] = (self.act_ids[self.kind == kind], np.flatnonzero(self.kind == kind))
+        return cache[kind]
 
 
 def _actuators_for(model: mujoco.MjModel, kin: ArmKinematics, source: str) -> _Actuation:

@@ -16,7 +16,8 @@ The commanded velocity changes at each control step. Between two commands ``qdot
 and ``qdot_k`` the low-level controller ramps the velocity reference linearly over the
 control period ``T`` (a first-order hold: ``qdot_ref(s) = qdot_{k-1} + a s``, ``a = (qdot_k -
 qdot_{k-1}) / T``), integrates it into ``q_ref``, and feeds the inertial torque of that ramp
-forward, ``M(q) a`` (MuJoCo's ``mj_mulM``), besides compensating gravity and Coriolis forces
+forward, ``M(q) a`` (MuJoCo's ``mj_mulM``, at the start of the period), besides
+compensating gravity and Coriolis forces
 on the arm's joints (``qfrc_applied = qfrc_bias + M a`` on the arm's dofs), as real
 torque-controlled arms do. Without the hold a velocity step (self-motion starting, a worst
 case switching) lags behind the servo by millimetres; with it the servo tracks the
@@ -59,15 +60,20 @@ from ftcontrol.sim.physics import (
     _velocity_limits,
 )
 from ftcontrol.sim.scenario import Scenario
+from ftcontrol.sim.estimate import RunEstimate, check_estimate, estimate_run
 from ftcontrol.sim.start import optimize_start, resolve_initial_q
 from ftcontrol.sim.start_search import global_optimize_start
 from ftcontrol.sim.trace import FailureEvent, RunTrace
 from ftcontrol.sim.trajectories import Path as TargetPath
 from ftcontrol.sim.trajectories import PathSample
 
-__all__ = ["FailureSpec", "Simulation", "build_simulation", "LOCK_SOLREF_FACTOR"]
+__all__ = ["FailureSpec", "RunEstimate", "Simulation", "build_simulation", "check_estimate", "estimate_run",
+           "LOCK_SOLREF_FACTOR"]
 
 FloatArray = NDArray[np.float64]
+
+ChunkCallback = Callable[[RunTrace, int, int, list[FailureEvent]], None]
+"""``on_chunk(record, start, stop, events)`` of :meth:`Simulation.run`."""
 
 
 @dataclass
@@ -120,15 +126,33 @@ class Simulation:
         """Actual control period: ``substeps * timestep`` (s)."""
         return self.substeps * float(self.model.opt.timestep)
 
-    def run(self, progress: Callable[[float], None] | None = None) -> RunTrace:
+    @property
+    def control_steps(self) -> int:
+        """Control steps of the whole run: ``ceil((duration + settle) / control_dt)``."""
+        return int(math.ceil(self.scenario.end_time / self.control_dt - 1e-9))
+
+    def run(
+        self,
+        progress: Callable[[float], None] | None = None,
+        *,
+        on_chunk: ChunkCallback | None = None,
+        chunk_time: float = 1.0,
+    ) -> RunTrace:
         """Simulate until ``duration + settle``; a ``KeyboardInterrupt`` stops the run early
         and leaves :attr:`complete` False with the steps done so far in :attr:`record`.
 
         Args:
             progress: called with the simulated time after each control step.
+            on_chunk: called as ``on_chunk(record, start, stop, events)`` after every
+                ``chunk_time`` seconds of simulated time with the new rows
+                ``[start, stop)`` and the failure events so far (streaming); the rows after
+                the last call (``record.size`` > last ``stop``) are the caller's to send.
+            chunk_time: simulated seconds per chunk.
         """
         n = self.kinematics.n
-        n_ctrl = int(math.ceil(self.scenario.end_time / self.control_dt - 1e-9))
+        n_ctrl = self.control_steps
+        chunk = max(1, int(round(chunk_time / self.control_dt)))
+        sent = 0
         rec = RunTrace.allocate(self.kinematics.joint_names, n_ctrl)
         self.record = rec
         st = _RunState(
@@ -147,6 +171,9 @@ class Simulation:
                 self._physics_steps(st, qdot)
                 if progress is not None:
                     progress(float(self.data.time))
+                if on_chunk is not None and k + 1 - sent >= chunk and k + 1 < n_ctrl:
+                    on_chunk(rec, sent, k + 1, sorted(st.events.values(), key=lambda e: e.time))
+                    sent = k + 1
             self.complete = True
         except KeyboardInterrupt:
             self.complete = False
@@ -204,7 +231,8 @@ class Simulation:
     def _physics_steps(self, st: _RunState, qdot: FloatArray) -> None:
         """The physics steps of one control period: ramp the velocity reference from the last
         command to ``qdot`` and integrate it into the position reference, drive the actuators,
-        feed the ramp's inertial torque forward and compensate gravity, engage due brakes, step."""
+        feed the ramp's inertial torque forward (``M a``, at the period's start) and compensate
+        gravity, engage due brakes, step."""
         m, d, kin, act = self.model, self.data, self.kinematics, self.actuation
         h = float(m.opt.timestep)
         dofs, qpos_ids = kin.dof_ids, kin.qpos_ids
@@ -218,13 +246,17 @@ class Simulation:
         qacc = np.zeros(m.nv)
         qacc[dofs] = accel
         tau = np.zeros(m.nv)
+        mujoco.mj_mulM(m, d, tau, qacc)
+        tau_arm = tau[dofs]
         for s in range(self.substeps):
             v_mid = prev + accel * ((s + 0.5) * h)  # exact integral of the ramp over the substep
             v_end = prev + accel * ((s + 1) * h)
             q_ref += v_mid * h
             qm = d.qpos[qpos_ids]
-            np.clip(q_ref, qm - MAX_REFERENCE_LEAD, qm + MAX_REFERENCE_LEAD, out=q_ref)
-            np.clip(q_ref, lo, hi, out=q_ref)
+            np.minimum(q_ref, qm + MAX_REFERENCE_LEAD, out=q_ref)
+            np.maximum(q_ref, qm - MAX_REFERENCE_LEAD, out=q_ref)
+            np.minimum(q_ref, hi, out=q_ref)
+            np.maximum(q_ref, lo, out=q_ref)
             if pos_act.size:
                 d.ctrl[pos_act] = q_ref[pos_j] + act.ff[pos_j] * v_end[pos_j]
             if vel_act.size:
@@ -233,8 +265,7 @@ class Simulation:
                 d.ctrl[mot_act] = act.kp * (q_ref[mot_j] - d.qpos[qpos_ids[mot_j]]) + act.kd * (
                     v_end[mot_j] - d.qvel[dofs[mot_j]]
                 )
-            mujoco.mj_mulM(m, d, tau, qacc)
-            d.qfrc_applied[dofs] = d.qfrc_bias[dofs] + tau[dofs]
+            d.qfrc_applied[dofs] = d.qfrc_bias[dofs] + tau_arm
             self._engage_brakes(st)
             mujoco.mj_step(m, d)
         st.qdot_prev = qdot.copy()
@@ -311,6 +342,11 @@ def _failures(sc: Scenario, kin: ArmKinematics) -> list[FailureSpec]:
     names = [f.joint for f in failures]
     if len(set(names)) != len(names):
         raise ScenarioError(f"a joint fails twice: {names}", source=src, field="[[failures]]")
+    if names and len(set(names)) == kin.n:
+        raise ScenarioError(
+            f"locks every arm joint ({', '.join(names)}): nothing is left to move the end effector; "
+            "at least one joint must keep working", source=src, field="[[failures]]",
+        )
     failures.sort(key=lambda f: f.time)
     return failures
 
@@ -365,6 +401,7 @@ def build_simulation(sc: Scenario, *, strategy: str | None = None) -> Simulation
     path = _start_path(sc, kin, d)
 
     substeps = max(1, int(round(1.0 / (config.rate * float(model.opt.timestep)))))
+    check_estimate(sc, estimate_run(sc.end_time, substeps * float(model.opt.timestep), substeps, kin.n))
     ctrl = FaultTolerantController(kin, config, vlim)
     return Simulation(sc, model, d, kin, ctrl, path, failures, q0, substeps, actuation, brake_ids)
 

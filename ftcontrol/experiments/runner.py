@@ -10,6 +10,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from ftcontrol.sim.start_search import start_measure
 from ftcontrol.sim.trace import RunTrace
 from ftcontrol.sim.scenario import Scenario
 from ftcontrol.sim.simulation import Simulation, build_simulation
@@ -58,6 +59,8 @@ def summary_of(sim: Simulation, rec: RunTrace, status: str | None = None) -> dic
         wall_time=sim.wall_time,
         complete=sim.complete,
         status=status,
+        recovery_window=sc.recovery_window,
+        start_measure=start_measure(kin, sim.controller.config, sim.q0),
     )
 
 

@@ -9,10 +9,19 @@ Format (all errors in metres / radians, times in seconds; ``null`` where undefin
       "failures": [{"joint", "time", "detected_time", "mode", "locked_angle",
                     "r_at_failure", "w_at_failure"}],
       "tracking": {"pre_failure":  {"rms_position", "max_position", "rms_orientation", "max_orientation"},
-                   "post_failure": {... same, null when there is no failure}},
+                   "post_failure": {... same, null when there is no failure},
+                   "post_recovery": {... same, from recovery_window s after each failure's
+                                     detection on; null when there is no failure}},
       "task_completed": bool,   # post-failure (whole run if no failure) max position error
                                 # <= tolerance and, for tasks with orientation, max
                                 # orientation error <= orientation_tolerance
+      "task_recovered": bool|null,      # the same judged on post_recovery (null: no failure)
+      "lock_transient": {"peak_position", "peak_orientation", "recovery_time"}|null,
+                                # peaks (m, rad) inside the recovery windows; seconds from the
+                                # first failure until the errors are within tolerance for good
+                                # (null if they are not at the end); null: no failure
+      "recovery_window": float,         # s ([path].recovery_window, default 0.5)
+      "start_measure": float|null,      # the strategy's measure at the start configuration
       "tolerance": float, "orientation_tolerance": float,
       "min_r_pre_failure": float,          # min over pre-failure steps of min_i r_i
       "min_r_at_failure": float|null,      # min_i r_i at the last step before the first failure
@@ -44,6 +53,7 @@ from typing import Any
 
 import numpy as np
 
+from ftcontrol.io.recovery import DEFAULT_RECOVERY_WINDOW, lock_transient, post_recovery_mask
 from ftcontrol.sim.trace import FailureEvent, RunTrace
 
 __all__ = ["SUMMARY_FORMAT", "csv_value", "null_nonfinite", "summarize", "tracking_stats"]
@@ -120,12 +130,19 @@ def summarize(
     wall_time: float,
     complete: bool,
     status: str | None = None,
+    recovery_window: float = DEFAULT_RECOVERY_WINDOW,
+    start_measure: float | None = None,
 ) -> dict[str, Any]:
     """The summary dictionary documented in the module docstring."""
     out = _summary(rec, scenario=scenario, strategy=strategy, seed=seed, model=model, site=site, task=task,
                    has_orientation=has_orientation, scale=scale, tolerance=tolerance,
                    orientation_tolerance=orientation_tolerance, slack_solves=slack_solves, wall_time=wall_time,
                    complete=complete)
+    rec_part = _recovery(rec, has_orientation=has_orientation, tolerance=tolerance,
+                         orientation_tolerance=orientation_tolerance, window=recovery_window, complete=complete)
+    out["tracking"]["post_recovery"] = rec_part.pop("post_recovery")
+    out.update(rec_part)
+    out["start_measure"] = start_measure
     out["status"] = status or ("complete" if complete else "interrupted")
     events: list[dict[str, str]] = []
     out = null_nonfinite(out, events)
@@ -135,6 +152,30 @@ def summarize(
                 events.append({"field": name, "reason": "not computable at the last step (NaN)"})
     out["events"] = events
     return out
+
+
+def _recovery(
+    rec: RunTrace, *, has_orientation: bool, tolerance: float, orientation_tolerance: float, window: float, complete: bool
+) -> dict[str, Any]:
+    """``tracking.post_recovery``, ``lock_transient``, ``task_recovered`` and ``recovery_window``
+    (see :mod:`ftcontrol.io.recovery`)."""
+    k = rec.size
+    t, pos = rec.t[:k], rec.pos_err[:k]
+    ori = rec.ori_err[:k] if has_orientation else np.full(k, np.nan)
+    fails = [(float(e.time), float(e.detected_time)) for e in rec.failures]
+    ori_tol = orientation_tolerance if has_orientation else None
+    if not fails:
+        return {"post_recovery": None, "lock_transient": None, "task_recovered": None, "recovery_window": window}
+    mask = post_recovery_mask(t, fails, window)
+    stats = tracking_stats(pos[mask], ori[mask])
+    recovered = bool(complete and mask.any() and _task_completed(stats, tolerance, ori_tol))
+    lt = lock_transient(t, pos, ori, fails, window, tolerance, ori_tol)
+    return {
+        "post_recovery": stats,
+        "lock_transient": None if lt is None else lt._asdict(),
+        "task_recovered": recovered,
+        "recovery_window": window,
+    }
 
 
 def null_nonfinite(obj: Any, events: list[dict[str, str]], path: str = "") -> Any:

@@ -181,6 +181,11 @@ class PathSpecBase(_Spec):
         default=0.05, description="orientation tolerance in radians deciding `task_completed` (pose tasks)"
     )
     settle: Settle = Field(default=0.5, description="seconds simulated after the path ends")
+    recovery_window: Settle = Field(
+        default=0.5,
+        description="seconds after each failure's detection left out of `tracking.post_recovery` "
+        "(the lock transient); `task_recovered` judges the rest",
+    )
 
     @property
     def resolved_duration(self) -> float:

@@ -206,6 +206,11 @@ class Scenario(_Strict):
         return float(self.path.settle)
 
     @property
+    def recovery_window(self) -> float:
+        """Seconds after each failure's detection excluded from the post-recovery figures."""
+        return float(self.path.recovery_window)
+
+    @property
     def duration(self) -> float:
         """Path duration (s)."""
         return self.path.resolved_duration
@@ -218,7 +223,7 @@ class Scenario(_Strict):
     def path_spec(self) -> dict[str, Any]:
         """The ``[path]`` table without the evaluation keys (and without unset optional keys),
         for :func:`ftcontrol.sim.path_specs.make_path`."""
-        return self.path.model_dump(exclude={"tolerance", "orientation_tolerance", "settle"}, exclude_none=True)
+        return self.path.model_dump(exclude={"tolerance", "orientation_tolerance", "settle", "recovery_window"}, exclude_none=True)
 
     def with_overrides(self, **changes: Any) -> Scenario:
         """A copy with top-level fields replaced (e.g. ``failures=[...]``, ``seed=3``)."""

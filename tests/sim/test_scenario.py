@@ -179,11 +179,11 @@ def test_every_scenario_field_is_described() -> None:
 
 
 ALLOWED_CASES = {
-    "hold": ('type = "hold"\nduration = 2.0\nradius = 0.1', "[path].radius", ["type", "duration", "tolerance", "orientation_tolerance", "settle"]),
-    "line": ('type = "line"\nduration = 2.0\noffset = [-0.3, 0.3, 0.0]\nspeed = 2', "[path].speed", ["type", "duration", "tolerance", "orientation_tolerance", "settle", "end", "offset"]),
-    "circle": ('type = "circle"\nduration = 2.0\nradius = 0.1\nnormal = [0, 0, 1]\nsize = 1', "[path].size", ["type", "duration", "tolerance", "orientation_tolerance", "settle", "normal", "center", "turns", "radius"]),
-    "figure-eight": ('type = "figure-eight"\nduration = 2.0\nsize = 0.1\nnormal = [0, 0, 1]\nradius = 1', "[path].radius", ["type", "duration", "tolerance", "orientation_tolerance", "settle", "normal", "center", "turns", "size"]),
-    "waypoints": ('type = "waypoints"\nduration = 2.0\npoints = [{ time = 1.0, position = [0, 0, 0] }]\nend = [0, 0, 0]', "[path].end", ["type", "duration", "tolerance", "orientation_tolerance", "settle", "points"]),
+    "hold": ('type = "hold"\nduration = 2.0\nradius = 0.1', "[path].radius", ["type", "duration", "tolerance", "orientation_tolerance", "settle", "recovery_window"]),
+    "line": ('type = "line"\nduration = 2.0\noffset = [-0.3, 0.3, 0.0]\nspeed = 2', "[path].speed", ["type", "duration", "tolerance", "orientation_tolerance", "settle", "recovery_window", "end", "offset"]),
+    "circle": ('type = "circle"\nduration = 2.0\nradius = 0.1\nnormal = [0, 0, 1]\nsize = 1', "[path].size", ["type", "duration", "tolerance", "orientation_tolerance", "settle", "recovery_window", "normal", "center", "turns", "radius"]),
+    "figure-eight": ('type = "figure-eight"\nduration = 2.0\nsize = 0.1\nnormal = [0, 0, 1]\nradius = 1', "[path].radius", ["type", "duration", "tolerance", "orientation_tolerance", "settle", "recovery_window", "normal", "center", "turns", "size"]),
+    "waypoints": ('type = "waypoints"\nduration = 2.0\npoints = [{ time = 1.0, position = [0, 0, 0] }]\nend = [0, 0, 0]', "[path].end", ["type", "duration", "tolerance", "orientation_tolerance", "settle", "recovery_window", "points"]),
     "waypoint": ('type = "waypoints"\nduration = 2.0\npoints = [{ time = 1.0, position = [0, 0, 0], speed = 1 }]', "[path].points[0].speed", ["time", "position", "quat", "rpy"]),
 }
 

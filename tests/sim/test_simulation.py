@@ -193,7 +193,8 @@ SUMMARY_TYPES: dict[str, Any] = {
     "final_min_r": (float, type(None)), "final_w": (float, type(None)), "locked_drift_max": (float, type(None)),
     "slack_solves": int, "joint_limit_steps": int, "control_steps": int, "sim_time": float,
     "wall_time": float, "realtime_factor": (float, type(None)), "complete": bool,
-    "status": str, "events": list,
+    "status": str, "events": list, "task_recovered": (bool, type(None)), "lock_transient": (dict, type(None)),
+    "recovery_window": float, "start_measure": (float, type(None)),
 }
 FAILURE_KEYS = {"joint", "time", "detected_time", "mode", "locked_angle", "r_at_failure", "w_at_failure"}
 TRACKING_KEYS = {"rms_position", "max_position", "rms_orientation", "max_orientation"}
@@ -214,7 +215,7 @@ def test_summary_json_keys_types_and_locked_angle(tmp_path: Path) -> None:
     assert data["format"] == "ftcontrol.summary/1"
     assert data["complete"] is True and data["status"] == "complete"
     assert data["joints"] == [f"j{i}" for i in range(1, 8)]
-    assert set(data["tracking"]) == {"pre_failure", "post_failure"}
+    assert set(data["tracking"]) == {"pre_failure", "post_failure", "post_recovery"}
     for part in data["tracking"].values():
         assert set(part) == TRACKING_KEYS
         assert all(isinstance(v, float) for v in part.values())

@@ -54,6 +54,8 @@ METRIC_COLUMNS: tuple[str, ...] = (
     "task_completed",
     "pre_rms_position", "pre_max_position", "pre_rms_orientation", "pre_max_orientation",
     "post_rms_position", "post_max_position", "post_rms_orientation", "post_max_orientation",
+    "task_recovered", "post_recovery_rms_position", "post_recovery_max_position", "post_recovery_rms_orientation",
+    "post_recovery_max_orientation", "lock_peak_position", "lock_peak_orientation", "recovery_time", "start_measure",
     "min_r_pre_failure", "min_r_at_failure", "failed_joint_r_at_failure", "failed_joint_w_at_failure",
     "final_min_r", "final_w", "locked_drift_max",
     "slack_solves", "joint_limit_steps", "control_steps",
@@ -80,13 +82,16 @@ FILE_COLUMNS: tuple[str, ...] = (*ALL_COLUMNS, CHECKSUM_COLUMN)
 def flatten_summary(summary: dict[str, Any]) -> dict[str, Any]:
     """The scalar metrics of a run summary as one flat mapping (keys :data:`METRIC_COLUMNS`).
 
-    ``tracking.pre_failure.X`` becomes ``pre_X``, ``tracking.post_failure.X`` ``post_X``;
-    the other scalars keep their names.
+    ``tracking.pre_failure.X`` becomes ``pre_X``, ``tracking.post_failure.X`` ``post_X``,
+    ``tracking.post_recovery.X`` ``post_recovery_X``, ``lock_transient.peak_X`` ``lock_peak_X``
+    and ``lock_transient.recovery_time`` ``recovery_time``; the other scalars keep their names.
     """
     flat: dict[str, Any] = {}
-    for phase, prefix in (("pre_failure", "pre_"), ("post_failure", "post_")):
+    for phase, prefix in (("pre_failure", "pre_"), ("post_failure", "post_"), ("post_recovery", "post_recovery_")):
         for k, v in (summary.get("tracking", {}).get(phase) or {}).items():
             flat[prefix + k] = v
+    for k, v in (summary.get("lock_transient") or {}).items():
+        flat["recovery_time" if k == "recovery_time" else "lock_" + k] = v
     for k, v in summary.items():
         if k != "seed" and (v is None or isinstance(v, (bool, int, float))):
             flat[k] = v

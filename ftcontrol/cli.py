@@ -202,7 +202,7 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     out, finish = prepare_campaign_out(args.out, args.resume, args.force, path, args.backend)
     plan = resolve_campaign(
         path, strategies=args.strategies, joints=args.joints, times=args.times, failures=args.failures,
-        seed=args.seed, seeds=args.seeds, out_dir=out,
+        seed=args.seed, seeds=args.seeds, out_dir=out, tasks=args.tasks, starts=args.starts,
     )
     plan.out_dir = finish()
     try:
@@ -283,6 +283,12 @@ def _add_campaign(sub: Any) -> None:
     g.add_argument("--force", action="store_true", help="replace the results already in --out (not with --resume)")
     g.add_argument("--seed", type=int, default=0, help="base seed (default 0)")
     g.add_argument("--seeds", type=int, default=1, help="seeds per cell (run-to-run spread; default 1)")
+    g.add_argument("--tasks", type=int, default=0, metavar="N",
+                   help="draw N task variants of the scenario's path from --seed (random start pose, start "
+                        "configuration, size and orientation, checked reachable); default 0: the scenario's own task")
+    g.add_argument("--starts", default="scenario",
+                   help="start configurations to compare: comma list of scenario (as given), local, global "
+                        "(mode = optimize with that search); default scenario")
     g.add_argument("--resume", action="store_true", help="redo only the cells missing from --out")
     g.set_defaults(func=cmd_campaign)
 

@@ -213,3 +213,32 @@ def test_ray_backend(tmp_path: Path) -> None:
     assert main(["campaign", str(sc), *args, "--out", str(out_l)]) == 0
     assert main(["campaign", str(sc), *args, "--backend", "ray", "--workers", "2", "--out", str(out_r)]) == 0
     assert _strip_timing(_rows(out_r)) == _strip_timing(_rows(out_l))
+
+
+def test_task_variants_and_starts_in_a_campaign(tmp_path: Path) -> None:
+    """--tasks and --starts multiply the grid; rows carry the task and its parameters, are the
+    same whatever the number of workers, and the report compares the starts as arms."""
+    sc = _scenario(tmp_path)
+    args = ["--strategies", "relative-maximin", "--joints", "j1,j2", "--times", "1", "--tasks", "2",
+            "--starts", "scenario,global", "--seed", "4"]
+    out1, out2 = tmp_path / "t1", tmp_path / "t2"
+    assert main(["campaign", str(sc), *args, "--out", str(out1)]) == 0
+    assert main(["campaign", str(sc), *args, "--out", str(out2), "--workers", "2"]) == 0
+    rows = _rows(out1)
+    assert len(rows) == 1 * (2 * 1 + 1) * 2 * 2  # strategies x (sets x times + no failure) x tasks x starts
+    assert _strip_timing(rows) == _strip_timing(_rows(out2))
+    assert {r["task"] for r in rows} == {"0", "1"} and {r["start"] for r in rows} == {"scenario", "global"}
+    params = json.loads(rows[0]["task_params"])
+    assert {"x0", "y0", "z0", "size_factor"} <= set(params)
+    ev = json.loads((out1 / "report.json").read_text())
+    assert set(ev["strategies"]) == {"relative-maximin", "relative-maximin@global"}
+    assert ev["pairs"][0]["cells"] == 2 * 2  # paired on the same task and failure
+
+
+def test_bad_tasks_and_starts_are_one_line_errors(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    sc = _scenario(tmp_path)
+    for bad in (["--tasks", "-1"], ["--tasks", "5000"], ["--starts", "best"], ["--starts", "local,local"]):
+        assert main(["campaign", str(sc), *BASE, *bad, "--out", str(tmp_path / "x")]) == 2
+        err = capsys.readouterr().err.strip()
+        assert err.startswith("ftcontrol: error:") and "\n" not in err and ("--tasks" in err or "--starts" in err)
+    assert not (tmp_path / "x").exists()

@@ -37,8 +37,15 @@ SIGNIFICANCE = 0.05
 
 
 def _pair_key(r: Row) -> str:
-    """The cell a row belongs to, without its strategy (cell ids are ``strategy|rest``)."""
-    return r["cell_id"].split("|", 1)[1]
+    """The cell a row belongs to, without its strategy and start (cell ids are
+    ``strategy|joints|t=..|s=..[|task=..][|start=..]``)."""
+    return "|".join(p for p in r["cell_id"].split("|")[1:] if not p.startswith("start="))
+
+
+def arm_label(r: Row) -> str:
+    """What a row is an outcome of: its strategy, with ``@local``/``@global`` for those starts."""
+    start = r.get("start") or "scenario"
+    return r["strategy"] if start == "scenario" else f"{r['strategy']}@{start}"
 
 
 def _rate(k: int, n: int) -> dict[str, Any]:
@@ -90,7 +97,7 @@ def campaign_evaluation(rows: Sequence[Row], tolerances: Sequence[float] = DEFAU
     fail = [r for r in rows if r.get("failed_joints") and not r.get("error")]
     by: dict[str, dict[str, Row]] = defaultdict(dict)
     for r in fail:
-        by[r["strategy"]][_pair_key(r)] = r
+        by[arm_label(r)][_pair_key(r)] = r
     report: dict[str, Any] = {
         "format": REPORT_JSON_FORMAT,
         "significance_level": SIGNIFICANCE,

@@ -7,6 +7,7 @@ K cores); this is set inside the workers, never in the caller's environment.
 
 from __future__ import annotations
 
+import json
 import multiprocessing
 import os
 from collections.abc import Callable, Sequence
@@ -56,6 +57,42 @@ def _load_cached(path: str) -> Scenario:
     return sc
 
 
+def _variants_cached(path: str, tasks: int, seed: int) -> list[Any]:
+    """The campaign's task variants, drawn once per process (deterministic in the seed)."""
+    from ftcontrol.experiments.campaign.tasks import draw_task_variants
+
+    key = (path, tasks, seed)
+    if key not in _VARIANTS:
+        _VARIANTS[key] = draw_task_variants(_load_cached(path).with_overrides(failures=[]), tasks, seed)
+    return _VARIANTS[key]
+
+
+_VARIANTS: dict[tuple[str, int, int], list[Any]] = {}
+
+
+def cell_scenario(scenario_path: str, cell: Cell) -> tuple[Scenario, dict[str, Any]]:
+    """The scenario of one cell (its task variant, start and failures applied) and the
+    cell's coordinate columns."""
+    from ftcontrol.experiments.campaign.tasks import apply_variant
+
+    sc = _load_cached(scenario_path)
+    params = ""
+    if cell.task >= 0:
+        v = _variants_cached(scenario_path, cell.tasks, cell.task_seed)[cell.task]
+        sc = apply_variant(sc, v)
+        params = json.dumps({k: round(float(x), 6) for k, x in v.params.items()}, separators=(",", ":"), sort_keys=True)
+    if cell.start != "scenario":
+        init = sc.initial.model_dump()
+        base = sc.initial.resolved_mode
+        init.update(mode="optimize", optimize_search=cell.start,
+                    optimize_from=init.get("optimize_from") or ("q" if base in ("q", "optimize") and init.get("q") else "keyframe"))
+        sc = sc.with_overrides(initial=init)
+    cols = {"cell_id": cell.cell_id, "strategy": cell.strategy, "failed_joints": "+".join(cell.joints),
+            "failure_time": cell.time, "seed": cell.seed, "task": cell.task if cell.task >= 0 else None,
+            "start": cell.start, "task_params": params}
+    return sc.with_overrides(failures=cell.failures(), seed=cell.seed), cols
+
+
 def run_cell(scenario_path: str, cell: Cell) -> dict[str, Any]:
     """Run one cell (loading the scenario file in this process) and return its csv row.
 
@@ -64,13 +101,11 @@ def run_cell(scenario_path: str, cell: Cell) -> dict[str, Any]:
     """
     from ftcontrol.experiments.runner import run_scenario
 
-    sc = _load_cached(scenario_path)
-    row: dict[str, Any] = {
-        "cell_id": cell.cell_id, "strategy": cell.strategy, "failed_joints": "+".join(cell.joints),
-        "failure_time": cell.time, "seed": cell.seed,
-    }
+    row: dict[str, Any] = {"cell_id": cell.cell_id, "strategy": cell.strategy, "failed_joints": "+".join(cell.joints),
+                           "failure_time": cell.time, "seed": cell.seed, "start": cell.start}
     try:
-        scc = sc.with_overrides(failures=cell.failures(), seed=cell.seed)
+        scc, cols = cell_scenario(scenario_path, cell)
+        row.update(cols)
         res = run_scenario(scc, strategy=cell.strategy, out_dir=None, log=False)
         row.update(flatten_summary(res.summary))
         row["error"] = ""
@@ -86,7 +121,7 @@ def _run_cell_payload(payload: tuple[str, dict[str, Any]]) -> dict[str, Any]:
     """Picklable worker entry point: ``(scenario path, asdict(cell))``."""
     path, c = payload
     with busy():
-        return run_cell(path, Cell(c["cell_id"], c["strategy"], tuple(c["joints"]), c["time"], c["seed"]))
+        return run_cell(path, Cell(**{**c, "joints": tuple(c["joints"])}))
 
 
 # ---------------------------------------------------------------------------- local backend

@@ -16,8 +16,8 @@ from typing import Any
 from ftcontrol.errors import InputError
 from ftcontrol.sim.scenario import Scenario, load_scenario
 
-__all__ = ["MAX_CELLS", "MAX_SEED", "MAX_SEEDS", "MAX_TIMES", "MAX_WORKERS", "CampaignPlan", "Cell", "parse_times",
-           "plan_cells", "resolve_campaign"]
+__all__ = ["MAX_CELLS", "MAX_SEED", "MAX_SEEDS", "MAX_TASKS", "MAX_TIMES", "MAX_WORKERS", "STARTS", "CampaignPlan", "Cell",
+           "parse_starts", "parse_times", "plan_cells", "resolve_campaign"]
 
 MAX_WORKERS = 256
 """Largest ``--workers`` (worker processes)."""
@@ -42,6 +42,10 @@ class Cell:
         joints: failed joints (empty: the no-failure cell); all lock at ``time``.
         time: failure time (s), ``None`` for the no-failure cell.
         seed: the scenario seed of this run (base seed + seed index).
+        task: index of the task variant (``--tasks``), -1 for the scenario's own task.
+        start: ``scenario`` (the scenario's ``[initial]``), ``local`` or ``global``
+            (``mode = "optimize"`` from it with that ``optimize_search``).
+        tasks, task_seed: how many task variants were drawn, and from which seed.
     """
 
     cell_id: str
@@ -49,13 +53,25 @@ class Cell:
     joints: tuple[str, ...]
     time: float | None
     seed: int
+    task: int = -1
+    start: str = "scenario"
+    tasks: int = 0
+    task_seed: int = 0
 
     @staticmethod
-    def make(strategy: str, joints: Sequence[str], time_s: float | None, seed: int) -> Cell:
-        """A cell with its id computed from the coordinates."""
+    def make(strategy: str, joints: Sequence[str], time_s: float | None, seed: int, *, task: int = -1,
+             start: str = "scenario", tasks: int = 0, task_seed: int = 0) -> Cell:
+        """A cell with its id computed from the coordinates (``task``: index of a drawn task
+        variant, -1 for the scenario's own task, of ``tasks`` drawn from ``task_seed``;
+        ``start``: ``scenario``, ``local`` or ``global``, see :data:`STARTS`)."""
         j = "+".join(joints) if joints else "none"
         t = "none" if time_s is None else f"{time_s:.3f}"
-        return Cell(f"{strategy}|{j}|t={t}|s={seed}", strategy, tuple(joints), time_s, int(seed))
+        cid = f"{strategy}|{j}|t={t}|s={seed}"
+        if task >= 0:
+            cid += f"|task={task}"
+        if start != "scenario":
+            cid += f"|start={start}"
+        return Cell(cid, strategy, tuple(joints), time_s, int(seed), int(task), start, int(tasks), int(task_seed))
 
     def failures(self) -> list[dict[str, Any]]:
         """The ``failures`` override for the scenario."""
@@ -110,8 +126,13 @@ def plan_cells(
     failures: int,
     seeds: int,
     base_seed: int,
+    *,
+    tasks: int = 0,
+    starts: Sequence[str] = ("scenario",),
 ) -> list[Cell]:
-    """The campaign grid, sorted by cell id (see the module docstring).
+    """The campaign grid, sorted by cell id (see the module docstring): strategies x failure
+    sets x times x seeds, plus a no-failure cell per strategy and seed, for each start and
+    each of ``tasks`` task variants (the scenario's own task when 0).
 
     ``scenario`` is only used for its timing (failure times must lie in
     ``[0, end_time)``); names are assumed validated (:func:`resolve_campaign`).
@@ -132,19 +153,45 @@ def plan_cells(
             f"empty grid: {len(strategies)} strategies x {len(sets)} failure sets x {len(times)} times", field="campaign"
         )
     cells: list[Cell] = []
-    for k in range(seeds):
-        seed = base_seed + k
-        for s in strategies:
-            cells.append(Cell.make(s, (), None, seed))
-            for js in sets:
-                for t in times:
-                    cells.append(Cell.make(s, js, float(t), seed))
+    for task, start, k, s in itertools.product(range(tasks) if tasks else [-1], starts, range(seeds), strategies):
+        kw = {"task": task, "start": start, "tasks": tasks, "task_seed": base_seed}
+        cells.append(Cell.make(s, (), None, base_seed + k, **kw))
+        for js in sets:
+            for t in times:
+                cells.append(Cell.make(s, js, float(t), base_seed + k, **kw))
     if len(cells) > MAX_CELLS:
         raise InputError(f"{len(cells)} cells: more than {MAX_CELLS}", field="campaign")
     ids = [c.cell_id for c in cells]
     if len(set(ids)) != len(ids):
         raise InputError("two cells have the same id (failure times closer than 1 ms)", field="--times")
     return sorted(cells)
+
+
+STARTS: tuple[str, ...] = ("scenario", "local", "global")
+"""Start configurations a campaign can compare: the scenario's ``[initial]`` as it is, or
+``mode = "optimize"`` from it with ``optimize_search = "local"`` / ``"global"``."""
+
+MAX_TASKS = 1000
+"""Most task variants of one campaign."""
+
+
+def parse_starts(starts: str | Sequence[str]) -> list[str]:
+    """``--starts``: a comma list of :data:`STARTS`."""
+    items = [x.strip() for x in starts.split(",")] if isinstance(starts, str) else list(starts)
+    items = [x for x in items if x]
+    if not items or any(x not in STARTS for x in items) or len(set(items)) != len(items):
+        raise InputError(f"give distinct names among {', '.join(STARTS)}, got {starts!r}", field="--starts")
+    return items
+
+
+def _check_tasks(sc: Scenario, tasks: int, seed: int) -> None:
+    """``--tasks`` in 0..MAX_TASKS, and that many reachable variants exist."""
+    if not 0 <= tasks <= MAX_TASKS:
+        raise InputError(f"must be in 0..{MAX_TASKS}, got {tasks}", field="--tasks")
+    if tasks:
+        from ftcontrol.experiments.campaign.tasks import draw_task_variants
+
+        draw_task_variants(sc, tasks, seed)
 
 
 # ---------------------------------------------------------------------------- planning
@@ -223,6 +270,8 @@ def resolve_campaign(
     seeds: int = 1,
     out_dir: str | Path | None = None,
     quiet: bool = False,
+    tasks: int = 0,
+    starts: str | Sequence[str] = "scenario",
 ) -> CampaignPlan:
     """Validate every input and build the plan; writes nothing.
 
@@ -246,10 +295,12 @@ def resolve_campaign(
     tl = parse_times(times, sc.duration, sc.end_time) if isinstance(times, str) else [float(t) for t in times]
     _check_seeds(seed, seeds)
     strat_ok = select_strategies(strat_list, kin.n - kin.m, source=base.source, quiet=quiet)
-    cells = plan_cells(sc, strat_ok, jl, tl, failures, seeds, seed)
+    start_list = parse_starts(starts)
+    _check_tasks(base, tasks, seed)
+    cells = plan_cells(sc, strat_ok, jl, tl, failures, seeds, seed, tasks=tasks, starts=start_list)
     arguments = {
         "strategies": strat_ok, "joints": jl, "times": [float(t) for t in tl], "failures": int(failures),
-        "seed": int(seed), "seeds": int(seeds),
+        "seed": int(seed), "seeds": int(seeds), "tasks": int(tasks), "starts": start_list,
     }
     out = Path(out_dir) if out_dir is not None else Path("runs") / f"campaign-{sc.display_name}"
     return CampaignPlan(p.resolve(), digest, sc, arguments, cells, names, out)

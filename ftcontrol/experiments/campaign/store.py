@@ -46,9 +46,11 @@ __all__ = [
 
 CAMPAIGN_FORMAT = "ftcontrol.campaign/1"
 
-CELL_COLUMNS: tuple[str, ...] = ("cell_id", "strategy", "failed_joints", "failure_time", "seed")
+CELL_COLUMNS: tuple[str, ...] = ("cell_id", "strategy", "failed_joints", "failure_time", "seed", "task", "start", "task_params")
 """Cell coordinates in ``results.csv`` (``failed_joints`` is ``"j1"`` or ``"j1+j3"``, empty
-for the no-failure cell; ``failure_time`` in s, empty for the no-failure cell)."""
+for the no-failure cell; ``failure_time`` in s, empty for the no-failure cell; ``task`` the
+task variant's index, empty for the scenario's own task, with ``task_params`` its
+parameters as compact JSON; ``start``: ``scenario``, ``local`` or ``global``)."""
 
 METRIC_COLUMNS: tuple[str, ...] = (
     "task_completed",

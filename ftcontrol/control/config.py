@@ -66,6 +66,9 @@ class ControllerConfig(BaseModel):
         velocity_limits: joint speed limits in rad/s (> 0): one value for every joint, one
             per joint, or None for the model's ``velocity_limits`` custom numeric (else
             1.5 rad/s). The simulation resolves it against the arm.
+        ft_secondary: with ``strategy = "ft-limits"``, the secondary objective run inside the
+            certified artificial joint limits (any other registered strategy; default
+            ``min-norm``).
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
@@ -85,6 +88,7 @@ class ControllerConfig(BaseModel):
     floor_avoidance: bool = True
     floor_margin: float = Field(default=0.01, ge=0)
     velocity_limits: tuple[float, ...] | float | None = None
+    ft_secondary: str = "min-norm"
 
     def __init__(self, **data: Any) -> None:
         try:
@@ -100,6 +104,17 @@ class ControllerConfig(BaseModel):
             get_strategy(v)
         except InputError as exc:
             raise ValueError(exc.detail) from None
+        return v
+
+    @field_validator("ft_secondary")
+    @classmethod
+    def _ft_secondary(cls, v: str) -> str:
+        try:
+            get_strategy(v, field="ft_secondary")
+        except InputError as exc:
+            raise ValueError(exc.detail) from None
+        if v == "ft-limits":
+            raise ValueError("ft-limits cannot be its own secondary objective")
         return v
 
     @field_validator("solver")

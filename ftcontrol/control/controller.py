@@ -34,7 +34,7 @@ from ftcontrol.control.config import ControllerConfig
 from ftcontrol.control.limits import FloorLimit, JointBoxLimit, Limit, WorkingJoints, combine_constraints
 from ftcontrol.control.problem import build_control_problem, build_slack_problem
 from ftcontrol.control.solvers import WarmOSQP, solve_control_problem, solve_daqp
-from ftcontrol.control.strategies import StrategyContext, StrategyTerms, make_strategy
+from ftcontrol.control.strategies import FTLimits, StrategyContext, StrategyTerms, make_strategy
 from ftcontrol.core import fast
 from ftcontrol.core.gradients import GradientLike, LazyGradient
 from ftcontrol.core.kinematics import ArmKinematics
@@ -119,6 +119,8 @@ class FaultTolerantController:
         self.velocity_limits = box.velocity_limits
         self.working = np.ones(n, dtype=bool)
         self.strategy = make_strategy(self.config.strategy)
+        if isinstance(self.strategy, FTLimits):
+            self.strategy = FTLimits(make_strategy(self.config.ft_secondary))
         w = self.config.weights
         if w is not None and len(w) != n:
             raise InputError(f"needs {n} weights (one per joint: {', '.join(kin.joint_names)}), got {len(w)}", field="weights")

@@ -12,6 +12,8 @@ and the registry that names them.
 ``weighted-sum``        gradient ascent on ``sum_i a_i r_i`` (paper eq. 10)
 ``pairwise-maximin``    epigraph QP on ``min_{i<j} r_ij`` (two failures; needs ``n - m >= 2``);
                         falls back to ``relative-maximin`` once one degree of redundancy remains
+``ft-limits``           certified artificial joint limits until the first failure, with a
+                        secondary objective inside them (``ft_secondary``, min-norm by default)
 ======================  ===========================================================
 
 Gradient strategies add ``c = -k g`` (so the null-space part is ``k P g``); epigraph
@@ -22,6 +24,7 @@ single active constraint this gives the same step ``k g`` as gradient ascent.
 
 from ftcontrol.control.strategies.ascent import Manipulability, MinNorm, RelativeGradient, RelativeSoftmin, WeightedSum
 from ftcontrol.control.strategies.base import Strategy, StrategyContext, StrategyTerms, ascent_terms, epigraph_terms
+from ftcontrol.control.strategies.ftlimits import FTLimits
 from ftcontrol.control.strategies.maximin import ReducedMaximin, RelativeMaximin, WeightedMin
 from ftcontrol.control.strategies.pairwise import PairwiseMaximin, pair_gradients, pair_relative_gradients
 from ftcontrol.control.strategies.registry import (
@@ -37,6 +40,7 @@ from ftcontrol.control.strategies.registry import (
 
 __all__ = [
     "STRATEGIES",
+    "FTLimits",
     "Manipulability",
     "MinNorm",
     "PairwiseMaximin",

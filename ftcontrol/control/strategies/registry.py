@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 from ftcontrol.control.strategies.ascent import Manipulability, MinNorm, RelativeGradient, RelativeSoftmin, WeightedSum
 from ftcontrol.control.strategies.base import Strategy
+from ftcontrol.control.strategies.ftlimits import FTLimits
 from ftcontrol.control.strategies.maximin import ReducedMaximin, RelativeMaximin, WeightedMin
 from ftcontrol.control.strategies.pairwise import PairwiseMaximin
 from ftcontrol.errors import InputError
@@ -81,6 +82,7 @@ for _cls in (
     WeightedMin,
     WeightedSum,
     PairwiseMaximin,
+    FTLimits,
 ):
     register_strategy(_cls)
 

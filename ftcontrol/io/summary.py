@@ -84,8 +84,8 @@ def _locked_drift(rec: RunTrace) -> float:
     t = rec.t[:k]
     d = 0.0
     for e in rec.failures:
-        mask = t >= e.time
-        if np.any(mask):
+        mask = t >= (e.detected_time if e.mode == "free" else e.time)  # a free joint is braked on detection
+        if np.any(mask) and math.isfinite(e.locked_angle):
             d = max(d, float(np.max(np.abs(rec.q[:k][mask, e.index] - e.locked_angle))))
     return d
 
@@ -97,7 +97,9 @@ def _failure_entry(e: FailureEvent) -> dict[str, Any]:
         "time": e.time,
         "detected_time": e.detected_time,
         "mode": e.mode,
-        "locked_angle": e.locked_angle,
+        "failure_angle": _f(e.failure_angle),
+        "locked_angle": _f(e.locked_angle),
+        "guaranteed": e.guaranteed,
         "r_at_failure": _f(e.r_at_failure),
         "w_at_failure": _f(e.w_at_failure),
     }

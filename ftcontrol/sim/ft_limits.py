@@ -60,9 +60,13 @@ from ftcontrol.core.kinematics import ArmKinematics
 from ftcontrol.errors import InputError
 from ftcontrol.sim.trajectories import Path as TargetPath
 
-__all__ = ["FTCertificate", "certify_limits", "LimitTable", "lock_table"]
+__all__ = ["FT_SEARCH", "FTCertificate", "certify_limits", "LimitTable", "lock_table"]
 
 FloatArray = NDArray[np.float64]
+
+FT_SEARCH: dict[str, Any] = {"resolution": 0.1, "failure_points": 4, "trace_points": 16, "seeds": 2, "window": 0.6}
+"""The search settings the simulation uses for ``strategy = "ft-limits"`` (a few seconds per
+arm on one core; the tests check finer settings against a closed-form oracle)."""
 
 _TOL = 1e-8  # task error (Jacobian units) at which the inverse kinematics has converged
 _MARGIN = 1e-3  # rad kept inside the real ranges by the inverse kinematics

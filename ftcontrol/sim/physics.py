@@ -20,6 +20,8 @@ __all__ = [
     "LOCK_SOLREF_FACTOR",
     "MAX_REFERENCE_LEAD",
     "FailureSpec",
+    "engage_brake",
+    "release_actuator",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -37,13 +39,16 @@ MAX_REFERENCE_LEAD = 0.1
 
 @dataclass(frozen=True)
 class FailureSpec:
-    """A scheduled failure: joint ``index`` locks at ``time``; detected after ``detection_delay``."""
+    """A scheduled failure of joint ``index`` at ``time``, detected after ``detection_delay``:
+    ``mode = "locked"`` brakes it at once; ``"free"`` releases its actuator, and on detection
+    the brake engages where it is then (``brake_on_detection``) or it stays passive."""
 
     joint: str
     index: int
     time: float
     detection_delay: float = 0.0
     mode: str = "locked"
+    brake_on_detection: bool = True
 
     @property
     def detected_time(self) -> float:
@@ -125,3 +130,23 @@ def _velocity_limits(model: mujoco.MjModel, kin: ArmKinematics, override: tuple[
         if size == kin.n:
             return np.asarray(data, dtype=float).copy()
     return np.full(kin.n, DEFAULT_VELOCITY_LIMIT)
+
+
+def release_actuator(model: mujoco.MjModel, actuator: int) -> None:
+    """A free-swinging failure (English and Maciejewski 1998): the joint's actuator gives no
+    torque from now on (gain and bias zeroed, so ``force = gain ctrl + bias = 0``); the
+    model's joint damping, friction and armature stay. ``model`` must be the simulation's
+    own copy."""
+    model.actuator_gainprm[actuator, :] = 0.0
+    model.actuator_biasprm[actuator, :] = 0.0
+
+
+def engage_brake(model: mujoco.MjModel, data: mujoco.MjData, brake: int, qpos_adr: int, dof: int) -> float:
+    """Switch brake equality ``brake`` on at the joint's current angle (rad, returned) and
+    zero its velocity: the joint holds there whatever drives it."""
+    angle = float(data.qpos[qpos_adr])
+    model.eq_data[brake, :] = 0.0
+    model.eq_data[brake, 0] = angle
+    data.eq_active[brake] = 1
+    data.qvel[dof] = 0.0
+    return angle

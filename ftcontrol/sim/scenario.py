@@ -141,11 +141,20 @@ class InitialSection(_Strict):
 
 
 class FailureSection(_Strict):
-    """One ``[[failures]]`` entry: a joint that locks at ``time``."""
+    """One ``[[failures]]`` entry: a joint that fails at ``time`` (locked or free-swinging)."""
 
     joint: str = Field(description="name of the joint that fails")
     time: float = Field(ge=0, le=90_000, description="failure time in seconds, within [0, duration + settle)")
-    mode: Literal["locked"] = Field(default="locked", description="failure mode: the joint locks (brakes)")
+    mode: Literal["locked", "free"] = Field(
+        default="locked",
+        description='failure mode: "locked" (the brake holds the joint at once) or "free" (the actuator gives no '
+        "torque and the joint swings under gravity and the arm's motion until detection)",
+    )
+    brake_on_detection: bool = Field(
+        default=True,
+        description='with mode = "free": on detection the brake locks the joint where it is then (true) or it '
+        "stays passive and the controller treats its motion as a disturbance (false)",
+    )
     detection_delay: float = Field(
         default=0.0, ge=0, le=3_600, description="seconds between the failure and the controller learning of it"
     )

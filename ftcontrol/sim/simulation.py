@@ -38,7 +38,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import mujoco
 import numpy as np
@@ -46,6 +46,7 @@ from numpy.typing import NDArray
 
 from ftcontrol.control import FaultTolerantController
 from ftcontrol.control.config import ControllerConfig
+from ftcontrol.control.limits import ArtificialLimit
 from ftcontrol.control.controller import ControlOutput
 from ftcontrol.control.strategies import check_strategy
 from ftcontrol.core.kinematics import ArmKinematics, load_model
@@ -58,7 +59,10 @@ from ftcontrol.sim.physics import (
     _actuators_for,
     _compile_with_brakes,
     _velocity_limits,
+    engage_brake,
+    release_actuator,
 )
+from ftcontrol.sim.ft_limits import FT_SEARCH, FTCertificate, certify_limits
 from ftcontrol.sim.scenario import Scenario
 from ftcontrol.sim.estimate import RunEstimate, check_estimate, estimate_run
 from ftcontrol.sim.start import optimize_start, resolve_initial_q
@@ -89,6 +93,7 @@ class _RunState:
     last_r: FloatArray = field(default_factory=lambda: np.full(0, np.nan))
     last_w: float = float("nan")
     qdot_prev: FloatArray = field(default_factory=lambda: np.zeros(0))
+    powered: FloatArray = field(default_factory=lambda: np.zeros(0))  # 0 for free-swinging joints
 
 
 @dataclass
@@ -104,6 +109,8 @@ class Simulation:
         failures: scheduled failures, in time order.
         q0: start configuration (rad).
         substeps: physics steps per control step.
+        certificate: with ``ft-limits``, the artificial joint limits certified before the
+            path starts (:func:`ftcontrol.sim.ft_limits.certify_limits`).
     """
 
     scenario: Scenario
@@ -117,6 +124,7 @@ class Simulation:
     substeps: int
     actuation: _Actuation
     brake_ids: NDArray[np.int64]
+    certificate: FTCertificate | None = None
     record: RunTrace = field(init=False)
     complete: bool = field(default=False, init=False)
     wall_time: float = field(default=0.0, init=False)
@@ -161,6 +169,7 @@ class Simulation:
             sorted(self.failures, key=lambda f: f.detected_time),
             np.zeros(n, dtype=bool),
             last_r=np.full(n, np.nan),
+            powered=np.ones(n),
         )
         t0 = time.perf_counter()
         try:
@@ -187,8 +196,19 @@ class Simulation:
         pending = st.pending_detect
         while pending and pending[0].detected_time <= t + 1e-9 and pending[0].joint in st.events:
             f = pending.pop(0)
+            ev = st.events[f.joint]
+            if f.mode == "free" and f.brake_on_detection:
+                kin = self.kinematics
+                angle = engage_brake(self.model, self.data, int(self.brake_ids[f.index]), int(kin.qpos_ids[f.index]), int(kin.dof_ids[f.index]))
+                st.events[f.joint] = ev = replace(ev, locked_angle=angle, guaranteed=self._guaranteed(st, f.index, angle))
             self.controller.mark_locked(f.index)
-            st.q_ref[f.index] = st.events[f.joint].locked_angle
+            st.q_ref[f.index] = ev.locked_angle if math.isfinite(ev.locked_angle) else st.q_ref[f.index]
+
+    def _guaranteed(self, st: _RunState, index: int, angle: float) -> bool | None:
+        """Whether a lock of ``index`` at ``angle`` is certified (first failure only)."""
+        if self.certificate is None:
+            return None
+        return len(st.events) == 1 and self.certificate.contains(index, angle)
 
     def _control_step(self, st: _RunState, rec: RunTrace, k: int, t: float) -> FloatArray:
         """One controller step at time ``t``, recorded in row ``k``; returns the commanded qdot."""
@@ -265,7 +285,7 @@ class Simulation:
                 d.ctrl[mot_act] = act.kp * (q_ref[mot_j] - d.qpos[qpos_ids[mot_j]]) + act.kd * (
                     v_end[mot_j] - d.qvel[dofs[mot_j]]
                 )
-            d.qfrc_applied[dofs] = d.qfrc_bias[dofs] + tau_arm
+            d.qfrc_applied[dofs] = (d.qfrc_bias[dofs] + tau_arm) * st.powered  # a free joint: no compensation
             self._engage_brakes(st)
             mujoco.mj_step(m, d)
         st.qdot_prev = qdot.copy()
@@ -276,16 +296,17 @@ class Simulation:
         while st.pending_lock and st.pending_lock[0].time <= float(d.time) + 1e-9:
             f = st.pending_lock.pop(0)
             angle = float(d.qpos[kin.qpos_ids[f.index]])
-            eq = int(self.brake_ids[f.index])
-            m.eq_data[eq, :] = 0.0
-            m.eq_data[eq, 0] = angle
-            d.eq_active[eq] = 1
-            d.qvel[kin.dof_ids[f.index]] = 0.0
+            if f.mode == "free":  # no torque from now on; braked (or not) on detection
+                release_actuator(m, int(self.actuation.act_ids[f.index]))
+                st.powered[f.index] = 0.0
+                locked = math.nan
+            else:
+                locked = engage_brake(m, d, int(self.brake_ids[f.index]), int(kin.qpos_ids[f.index]), int(kin.dof_ids[f.index]))
             st.locked[f.index] = True
             r_i = float(st.last_r[f.index])
-            st.events[f.joint] = FailureEvent(
-                f.joint, f.index, f.time, f.detected_time, angle, f.mode, r_i, float(st.last_r[f.index] * st.last_w)
-            )
+            ev = FailureEvent(f.joint, f.index, f.time, f.detected_time, locked, f.mode, r_i,
+                              float(st.last_r[f.index] * st.last_w), angle)
+            st.events[f.joint] = replace(ev, guaranteed=None if f.mode == "free" else self._guaranteed(st, f.index, locked))
 
 
 # --------------------------------------------------------------------------------------
@@ -338,7 +359,7 @@ def _failures(sc: Scenario, kin: ArmKinematics) -> list[FailureSpec]:
             raise ScenarioError(
                 f"failure time {f.time} s is outside the run [0, {sc.end_time:g}) s", source=src, field=f"{fld}.time"
             )
-        failures.append(FailureSpec(f.joint, kin.joint_names.index(f.joint), f.time, f.detection_delay, f.mode))
+        failures.append(FailureSpec(f.joint, kin.joint_names.index(f.joint), f.time, f.detection_delay, f.mode, f.brake_on_detection))
     names = [f.joint for f in failures]
     if len(set(names)) != len(names):
         raise ScenarioError(f"a joint fails twice: {names}", source=src, field="[[failures]]")
@@ -402,8 +423,10 @@ def build_simulation(sc: Scenario, *, strategy: str | None = None) -> Simulation
 
     substeps = max(1, int(round(1.0 / (config.rate * float(model.opt.timestep)))))
     check_estimate(sc, estimate_run(sc.end_time, substeps * float(model.opt.timestep), substeps, kin.n))
-    ctrl = FaultTolerantController(kin, config, vlim)
-    return Simulation(sc, model, d, kin, ctrl, path, failures, q0, substeps, actuation, brake_ids)
+    cert = certify_limits(kin, path, q0, **FT_SEARCH) if config.strategy == "ft-limits" else None
+    extra = [] if cert is None else [ArtificialLimit(kin, cert.ranges, vlim, config.limit_gain)]
+    ctrl = FaultTolerantController(kin, config, vlim, extra_limits=extra)
+    return Simulation(sc, model, d, kin, ctrl, path, failures, q0, substeps, actuation, brake_ids, cert)
 
 
 def _check_reachable(sc: Scenario, kin: ArmKinematics, d: mujoco.MjData, path: TargetPath) -> None:

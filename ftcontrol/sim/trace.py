@@ -28,10 +28,15 @@ class FailureEvent:
         time: scheduled failure time (s); the brake engages at the first physics step at
             or after it (within one timestep).
         detected_time: time at which the controller learnt of it (``time + detection_delay``).
-        locked_angle: joint angle held by the brake (rad).
-        mode: failure mode (``"locked"``).
+        locked_angle: joint angle held by the brake (rad); for a free-swinging failure the
+            angle where the brake engaged on detection (NaN while it swings, and for good
+            with ``brake_on_detection = false``).
+        mode: failure mode (``"locked"`` or ``"free"``).
         r_at_failure: ``r_i`` of the failed joint just before it locked (over the joints
             working then); ``w_at_failure`` likewise ``w_i``.
+        failure_angle: joint angle when it failed (rad).
+        guaranteed: with ``ft-limits``, whether this first failure locked inside the
+            certified artificial range of a covered joint (None without a certificate).
     """
 
     joint: str
@@ -42,6 +47,8 @@ class FailureEvent:
     mode: str = "locked"
     r_at_failure: float = float("nan")
     w_at_failure: float = float("nan")
+    failure_angle: float = float("nan")
+    guaranteed: bool | None = None
 
 
 @dataclass

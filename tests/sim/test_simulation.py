@@ -195,7 +195,7 @@ SUMMARY_TYPES: dict[str, Any] = {
     "wall_time": float, "realtime_factor": (float, type(None)), "complete": bool,
     "status": str, "events": list,
 }
-FAILURE_KEYS = {"joint", "time", "detected_time", "mode", "locked_angle", "r_at_failure", "w_at_failure"}
+FAILURE_KEYS = {"joint", "time", "detected_time", "mode", "failure_angle", "locked_angle", "guaranteed", "r_at_failure", "w_at_failure"}
 TRACKING_KEYS = {"rms_position", "max_position", "rms_orientation", "max_orientation"}
 
 

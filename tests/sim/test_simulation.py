@@ -196,7 +196,7 @@ SUMMARY_TYPES: dict[str, Any] = {
     "status": str, "events": list, "task_recovered": (bool, type(None)), "lock_transient": (dict, type(None)),
     "recovery_window": float, "start_measure": (float, type(None)),
 }
-FAILURE_KEYS = {"joint", "time", "detected_time", "mode", "locked_angle", "r_at_failure", "w_at_failure"}
+FAILURE_KEYS = {"joint", "time", "detected_time", "mode", "failure_angle", "locked_angle", "guaranteed", "r_at_failure", "w_at_failure"}
 TRACKING_KEYS = {"rms_position", "max_position", "rms_orientation", "max_orientation"}
 
 

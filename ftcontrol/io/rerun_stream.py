@@ -19,7 +19,7 @@ a streamed and a batch recording hold the same data.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -53,6 +53,10 @@ _TARGET_COLOR = (0, 200, 255)
 _TARGET_PATH_COLOR = (120, 200, 255)
 _TRACE_COLOR = (255, 170, 0)
 _FAILURE_COLOR = (230, 20, 20)
+
+
+TRACE_STRIDE = 5
+"""The end-effector trace is updated every this many control steps (20 Hz at 100 Hz)."""
 
 
 def _joint_color(i: int) -> tuple[int, int, int]:
@@ -125,8 +129,7 @@ class RecordingStreamer:
     def _header(self, recording_name: str) -> None:
         rec = self.rec
         rec.send_recording_name(recording_name)
-        self._properties(complete=False, steps=0)
-        rec.send_blueprint(make_blueprint(has_orientation=self.has_ori), make_active=True, make_default=True)
+        self._properties(complete=False, steps=0)  # the blueprint goes with the first chunk (framed on it)
         rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
 
     def _properties(self, *, complete: bool, steps: int) -> None:
@@ -181,16 +184,20 @@ class RecordingStreamer:
             fails = [(j, t, d) for j, (t, d) in sorted(self._failures.items(), key=lambda x: x[1])]
             send_failure_marks(self.rec, fails, {k: [np.asarray(v)] for k, v in self._spans.items()})
 
-    def _style(self, entity: str, archetype: Any) -> None:
+    def _style(self, entity: str, make: Callable[[], Any]) -> None:
+        """Log ``make()`` as the entity's static style, once (built only the first time)."""
         if entity not in self._styled:
             self._styled.add(entity)
-            self.rec.log(entity, archetype, static=True)
+            self.rec.log(entity, make(), static=True)
 
     # ------------------------------------------------------------------ chunks
     def send(self, record: RunTrace, start: int, stop: int, events: Sequence[FailureEvent] = ()) -> None:
         """Send rows ``[start, stop)`` of ``record`` (and the failure events known so far)."""
         if stop <= start:
             return
+        # the previous chunk's write started a chunk of simulation ago: wait until it is on disk
+        # (a kill loses at most the chunk being written), then encode this one
+        self.rec.flush(timeout_sec=self.flush_timeout)
         t = _f64(record.t)
         if start == 0 or self._last_time is None:
             self._first_chunk(record, t, start, stop)
@@ -207,7 +214,7 @@ class RecordingStreamer:
         self._send_series(record, start, stop, tc)
         self._last_time = float(tc[-1])
         self.sent = stop
-        self.rec.flush(timeout_sec=self.flush_timeout)
+        self.rec.flush(timeout_sec=0.0)  # start writing this chunk in the background
 
     def _send_bodies(self, replay: Any, tc: FloatArray) -> None:
         bt = tc[replay.rows]
@@ -227,7 +234,7 @@ class RecordingStreamer:
             pts = _f64(arr[start:stop])
             ok = np.flatnonzero(np.all(np.isfinite(pts), axis=1))
             if ok.size:
-                self._style(entity, rr.Points3D.from_fields(colors=[color], radii=radius))
+                self._style(entity, lambda: rr.Points3D.from_fields(colors=[color], radii=radius))
                 rec.send_columns(entity, indexes=[time_column(tc[ok])], columns=rr.Points3D.columns(positions=pts[ok]))
         self._send_trace(_f64(record.ee_pos), _f64(record.t), start, stop)
 
@@ -236,17 +243,20 @@ class RecordingStreamer:
 
         Row ``j`` belongs to segment ``k = 0`` if ``j = 0`` else ``(j - 1) // B``; segment
         ``k`` starts at row ``k B``, and at row ``j`` holds the points ``[k B, j]``. The data
-        sent is ``O(T B)`` instead of ``O(T^2)``, with ``B ~ sqrt(T)``.
+        sent is ``O(T B / TRACE_STRIDE)`` instead of ``O(T^2)``, with ``B ~ sqrt(T)``.
         """
         B = self.B
-        pts32 = ee.astype(np.float32)
+        pts32 = ee[: stop].astype(np.float32)
         rows = np.arange(start, stop)
+        # the strip grows every TRACE_STRIDE rows (and at each segment's and chunk's end): the
+        # viewer redraws it at a fraction of the control rate, and the data sent shrinks as much
+        rows = rows[(rows % TRACE_STRIDE == 0) | (rows % B == 0) | (rows == stop - 1)]
         seg = np.where(rows == 0, 0, (rows - 1) // B)
         for k in np.unique(seg):
             ends = rows[seg == k]
             strips = [p[np.all(np.isfinite(p), axis=1)] for p in (pts32[k * B: e + 1] for e in ends)]
             entity = f"world/traced_path/seg{int(k):04d}"
-            self._style(entity, rr.LineStrips3D.from_fields(colors=[_TRACE_COLOR], radii=rr.Radius.ui_points(2.0)))
+            self._style(entity, lambda: rr.LineStrips3D.from_fields(colors=[_TRACE_COLOR], radii=rr.Radius.ui_points(2.0)))
             self.rec.send_columns(entity, indexes=[time_column(t[ends])], columns=rr.LineStrips3D.columns(strips=strips))
 
     def _send_failures(self, events: Sequence[FailureEvent], replay: Any, tc: FloatArray) -> None:
@@ -270,7 +280,7 @@ class RecordingStreamer:
             if 0 <= ev.index < n and sel.size:
                 anchor = replay.xanchor[np.searchsorted(replay.rows, sel), ev.index]
                 entity = f"world/failures/{ev.joint}"
-                self._style(entity, rr.Points3D.from_fields(colors=[_FAILURE_COLOR], radii=self.failure_radius))
+                self._style(entity, lambda: rr.Points3D.from_fields(colors=[_FAILURE_COLOR], radii=self.failure_radius))
                 self.rec.send_columns(entity, indexes=[time_column(tc[sel])],
                                       columns=rr.Points3D.columns(positions=anchor))
                 # the label above the sphere, in white (readable on the red sphere and on the arm)
@@ -286,7 +296,7 @@ class RecordingStreamer:
 
     def _scalars(self, entity: str, tc: FloatArray, values: Any, *, name: str, color: tuple[int, int, int],
                  step: bool = False) -> None:
-        self._style(entity, rr.SeriesLines(
+        self._style(entity, lambda: rr.SeriesLines(
             names=name, colors=[color], widths=1.5,
             interpolation_mode=rr.components.InterpolationMode.StepAfter if step else None))
         self.rec.send_columns(entity, indexes=[time_column(tc)], columns=rr.Scalars.columns(scalars=_f64(values)))

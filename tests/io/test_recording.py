@@ -13,6 +13,7 @@ from rerun.chunk import RrdReader
 
 from ftcontrol.core.kinematics import ArmKinematics
 from ftcontrol.sim.trace import FailureEvent, RunTrace
+from ftcontrol.io.rerun_stream import TRACE_STRIDE
 from ftcontrol.io.rerun_log import (
     APPLICATION_ID,
     ENTITY_PATHS,
@@ -292,7 +293,11 @@ def test_geometry_and_3d_entities(case, tmp_path: Path) -> None:
         k = int(np.argmin(np.abs(rec.t - times[0])))
         np.testing.assert_allclose(first_end, rec.ee_pos[k], atol=1e-5)
     np.testing.assert_allclose(np.concatenate(joined), rec.ee_pos, atol=1e-5)
-    np.testing.assert_allclose(np.sort(all_times), rec.t, atol=1e-9)
+    # the strip grows at least every TRACE_STRIDE control steps, at steps of the run, up to the last
+    upd = np.unique(np.round(np.asarray(all_times), 9))
+    idx = np.searchsorted(np.round(rec.t, 9), upd)
+    assert np.allclose(rec.t[idx], upd, atol=1e-9)
+    assert idx[0] == 0 and idx[-1] == rec.t.size - 1 and np.max(np.diff(idx)) <= TRACE_STRIDE
 
     # failure marker: a point at the joint anchor from the failure time on
     ev = rec.failures[0]

@@ -15,7 +15,7 @@ from ftcontrol.sim.trace import RunTrace
 from ftcontrol.sim.scenario import Scenario
 from ftcontrol.sim.simulation import Simulation, build_simulation
 from ftcontrol.io.atomic import atomic_write_json
-from ftcontrol.io.signals import Interrupted, deferred, pending
+from ftcontrol.io.signals import Interrupted, deferred, pending, raise_if_pending
 from ftcontrol.io.summary import summarize
 
 __all__ = ["PARTIAL_RRD_NAME", "RRD_NAME", "RunResult", "run_scenario", "summary_of"]
@@ -155,18 +155,28 @@ def sim_empty_trace(sim: Simulation) -> RunTrace:
 
 
 def _simulate(sim: Simulation, progress: bool, on_chunk: Any, chunk_time: float) -> RunTrace:
+    """Run the simulation with stop signals held and checked between control steps, so that
+    a signal never interrupts MuJoCo, numba or a write half-way (it stops the run within one
+    control step)."""
     end = sim.scenario.end_time
-    if not progress:
-        return sim.run(on_chunk=on_chunk, chunk_time=chunk_time)
-    from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
-    with Progress(
-        TextColumn("[bold]{task.description}"), BarColumn(), TextColumn("{task.completed:.2f}/{task.total:.2f} s sim"),
-        TimeRemainingColumn(), transient=True,
-    ) as bar:
-        tid = bar.add_task(f"{sim.scenario.display_name} [{sim.controller.config.strategy}]", total=end)
-        return sim.run(progress=lambda t: bar.update(tid, completed=min(t, end)), on_chunk=on_chunk,
-                       chunk_time=chunk_time)
+    def check(t: float, bar_update: Any = None) -> None:
+        if bar_update is not None:
+            bar_update(t)
+        raise_if_pending()
+
+    with deferred(raise_at_end=False):
+        if not progress:
+            return sim.run(progress=check, on_chunk=on_chunk, chunk_time=chunk_time)
+        from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+        with Progress(
+            TextColumn("[bold]{task.description}"), BarColumn(), TextColumn("{task.completed:.2f}/{task.total:.2f} s sim"),
+            TimeRemainingColumn(), transient=True,
+        ) as bar:
+            tid = bar.add_task(f"{sim.scenario.display_name} [{sim.controller.config.strategy}]", total=end)
+            return sim.run(progress=lambda t: check(t, lambda x: bar.update(tid, completed=min(x, end))),
+                           on_chunk=on_chunk, chunk_time=chunk_time)
 
 
 def _open_streamer(

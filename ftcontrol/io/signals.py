@@ -25,7 +25,7 @@ import threading
 import time
 from collections.abc import Iterator
 
-__all__ = ["STOP_SIGNALS", "Interrupted", "busy", "deferred", "exit_status", "install", "pending", "reset", "watch_parent"]
+__all__ = ["STOP_SIGNALS", "Interrupted", "busy", "deferred", "exit_status", "install", "pending", "raise_if_pending", "reset", "watch_parent"]
 
 STOP_SIGNALS: tuple[signal.Signals, ...] = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 """The signals that stop a run, a comparison or a campaign."""
@@ -85,6 +85,15 @@ def reset() -> None:
 def pending() -> int | None:
     """The first stop signal received, or None."""
     return _state.pending
+
+
+def raise_if_pending() -> None:
+    """A check point: raise :class:`Interrupted` for a stop signal received (and held) but not
+    raised yet. Long loops run with signals held (:func:`deferred`) and call this between
+    steps, so a signal never interrupts library code half-way."""
+    if _state.pending is not None and not _state.raised:
+        _state.raised = True
+        raise Interrupted(_state.pending)
 
 
 def exit_status(exc: BaseException | None = None) -> int:

@@ -203,6 +203,7 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     plan = resolve_campaign(
         path, strategies=args.strategies, joints=args.joints, times=args.times, failures=args.failures,
         seed=args.seed, seeds=args.seeds, out_dir=out, tasks=args.tasks, starts=args.starts,
+        modes=args.modes, detection_delay=args.detection_delay,
     )
     plan.out_dir = finish()
     try:
@@ -289,6 +290,12 @@ def _add_campaign(sub: Any) -> None:
     g.add_argument("--starts", default="scenario",
                    help="start configurations to compare: comma list of scenario (as given), local, global "
                         "(mode = optimize with that search); default scenario")
+    g.add_argument("--modes", default="locked",
+                   help="failure modes to compare: comma list of locked (braked at once), free (swings until "
+                        "detected, then braked); default locked")
+    g.add_argument("--detection-delay", type=float, default=None, metavar="S",
+                   help="seconds from a failure to its detection, for every mode (default: 0 for locked, "
+                        "0.2 for free: how long a free joint swings before its brake engages)")
     g.add_argument("--resume", action="store_true", help="redo only the cells missing from --out")
     g.set_defaults(func=cmd_campaign)
 

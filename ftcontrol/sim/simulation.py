@@ -205,10 +205,12 @@ class Simulation:
             st.q_ref[f.index] = ev.locked_angle if math.isfinite(ev.locked_angle) else st.q_ref[f.index]
 
     def _guaranteed(self, st: _RunState, index: int, angle: float) -> bool | None:
-        """Whether a lock of ``index`` at ``angle`` is certified (first failure only)."""
+        """Whether a lock of ``index`` at ``angle`` is certified (the first failure only: no
+        other joint has failed before, or at the same instant)."""
         if self.certificate is None:
             return None
-        return len(st.events) == 1 and self.certificate.contains(index, angle)
+        first = all(e.index == index for e in st.events.values())
+        return first and self.certificate.contains(index, angle)
 
     def _control_step(self, st: _RunState, rec: RunTrace, k: int, t: float) -> FloatArray:
         """One controller step at time ``t``, recorded in row ``k``; returns the commanded qdot."""

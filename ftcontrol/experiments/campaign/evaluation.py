@@ -10,6 +10,11 @@ For every strategy, over its failure cells (rows with a failed joint):
 * ``pairs``: every two strategies paired on their common cells (same failed joints, failure
   time, seed and task), ``a_only``/``b_only`` the cells only one of them completes and the
   exact McNemar ``mcnemar_p``; a difference is called significant when ``p < 0.05``;
+* ``guaranteed``/``guaranteed_recovered`` (``ft-limits`` rows): the cells whose failure
+  locked inside the certified ranges, and how many of them recovered their task;
+* arms: a row's strategy, with ``@local``/``@global`` for those starts and, when the
+  campaign has free failures (``--modes``), ``/locked`` or ``/free`` (e.g.
+  ``relative-maximin/free``); every arm is paired with every other on the same cells;
 * ``tolerance_curve``: the completion rate as a function of the position tolerance, 0.5 mm to
   50 mm, from the post-failure maximum position error (and, where rows carry it, the
   post-recovery one); for pose tasks the orientation tolerance stays as in the scenario.
@@ -27,7 +32,8 @@ from typing import Any
 from ftcontrol.experiments.campaign.statistics import DEFAULT_TOLERANCES, completion_curve, mcnemar_exact_p, wilson_interval
 from ftcontrol.experiments.campaign.store import flag, num
 
-__all__ = ["REPORT_JSON_FORMAT", "SIGNIFICANCE", "campaign_evaluation", "significance_lines", "write_tolerance_plot"]
+__all__ = ["REPORT_JSON_FORMAT", "SIGNIFICANCE", "arm_label", "campaign_evaluation", "has_free_rows", "significance_lines",
+           "write_tolerance_plot"]
 
 Row = dict[str, str]
 
@@ -37,15 +43,22 @@ SIGNIFICANCE = 0.05
 
 
 def _pair_key(r: Row) -> str:
-    """The cell a row belongs to, without its strategy and start (cell ids are
-    ``strategy|joints|t=..|s=..[|task=..][|start=..]``)."""
-    return "|".join(p for p in r["cell_id"].split("|")[1:] if not p.startswith("start="))
+    """The cell a row belongs to, without its strategy, start and mode (cell ids are
+    ``strategy|joints|t=..|s=..[|task=..][|start=..][|mode=free]``)."""
+    return "|".join(p for p in r["cell_id"].split("|")[1:] if not p.startswith(("start=", "mode=")))
 
 
-def arm_label(r: Row) -> str:
-    """What a row is an outcome of: its strategy, with ``@local``/``@global`` for those starts."""
+def arm_label(r: Row, *, with_mode: bool = False) -> str:
+    """What a row is an outcome of: its strategy, with ``@local``/``@global`` for those starts
+    and, ``with_mode`` (a campaign with free failures), ``/locked`` or ``/free``."""
     start = r.get("start") or "scenario"
-    return r["strategy"] if start == "scenario" else f"{r['strategy']}@{start}"
+    label = r["strategy"] if start == "scenario" else f"{r['strategy']}@{start}"
+    return f"{label}/{r.get('mode') or 'locked'}" if with_mode else label
+
+
+def has_free_rows(rows: Sequence[Row]) -> bool:
+    """Whether some row is a free-swinging failure (the arms then carry their mode)."""
+    return any(r.get("mode") == "free" for r in rows)
 
 
 def _rate(k: int, n: int) -> dict[str, Any]:
@@ -69,6 +82,12 @@ def _strategy_entry(rows: Sequence[Row]) -> dict[str, Any]:
         rec = sum(flag(r["task_recovered"]) for r in rows)
         rr = _rate(rec, n)
         entry.update(recovered=rec, recovery_rate=rr["rate"], recovery_ci95=rr["ci95"])
+    certified = [r for r in rows if r.get("guaranteed")]
+    if certified:
+        g = [r for r in certified if flag(r["guaranteed"])]
+        entry.update(certified_cells=len(certified), guaranteed=len(g),
+                     guaranteed_recovered=sum(flag(r.get("task_recovered")) for r in g),
+                     guaranteed_completed=sum(flag(r["task_completed"]) for r in g))
     return entry
 
 
@@ -95,9 +114,10 @@ def _curve(by: dict[str, dict[str, Row]], column: str, tolerances: Sequence[floa
 def campaign_evaluation(rows: Sequence[Row], tolerances: Sequence[float] = DEFAULT_TOLERANCES) -> dict[str, Any]:
     """The ``report.json`` object of a campaign's result rows (module docstring)."""
     fail = [r for r in rows if r.get("failed_joints") and not r.get("error")]
+    with_mode = has_free_rows(fail)
     by: dict[str, dict[str, Row]] = defaultdict(dict)
     for r in fail:
-        by[arm_label(r)][_pair_key(r)] = r
+        by[arm_label(r, with_mode=with_mode)][_pair_key(r)] = r
     report: dict[str, Any] = {
         "format": REPORT_JSON_FORMAT,
         "significance_level": SIGNIFICANCE,

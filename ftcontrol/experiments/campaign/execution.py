@@ -89,7 +89,8 @@ def cell_scenario(scenario_path: str, cell: Cell) -> tuple[Scenario, dict[str, A
         sc = sc.with_overrides(initial=init)
     cols = {"cell_id": cell.cell_id, "strategy": cell.strategy, "failed_joints": "+".join(cell.joints),
             "failure_time": cell.time, "seed": cell.seed, "task": cell.task if cell.task >= 0 else None,
-            "start": cell.start, "task_params": params}
+            "start": cell.start, "task_params": params, "mode": cell.mode if cell.joints else "",
+            "detection_delay": cell.detection_delay if cell.joints else None}
     return sc.with_overrides(failures=cell.failures(), seed=cell.seed), cols
 
 

@@ -16,8 +16,9 @@ from typing import Any
 from ftcontrol.errors import InputError
 from ftcontrol.sim.scenario import Scenario, load_scenario
 
-__all__ = ["MAX_CELLS", "MAX_SEED", "MAX_SEEDS", "MAX_TASKS", "MAX_TIMES", "MAX_WORKERS", "STARTS", "CampaignPlan", "Cell",
-           "parse_starts", "parse_times", "plan_cells", "resolve_campaign"]
+__all__ = ["FREE_DETECTION_DELAY", "MAX_CELLS", "MAX_DETECTION_DELAY", "MAX_SEED", "MAX_SEEDS", "MAX_TASKS", "MAX_TIMES",
+           "MAX_WORKERS", "MODES", "STARTS", "CampaignPlan", "Cell", "detection_delays", "parse_modes", "parse_starts",
+           "parse_times", "plan_cells", "resolve_campaign"]
 
 MAX_WORKERS = 256
 """Largest ``--workers`` (worker processes)."""
@@ -46,6 +47,9 @@ class Cell:
         start: ``scenario`` (the scenario's ``[initial]``), ``local`` or ``global``
             (``mode = "optimize"`` from it with that ``optimize_search``).
         tasks, task_seed: how many task variants were drawn, and from which seed.
+        mode: failure mode of every failed joint, ``locked`` or ``free`` (see :data:`MODES`).
+        detection_delay: seconds from the failure to the controller learning of it (for a
+            free failure: how long the joint swings before its brake engages).
     """
 
     cell_id: str
@@ -57,13 +61,18 @@ class Cell:
     start: str = "scenario"
     tasks: int = 0
     task_seed: int = 0
+    mode: str = "locked"
+    detection_delay: float = 0.0
 
     @staticmethod
     def make(strategy: str, joints: Sequence[str], time_s: float | None, seed: int, *, task: int = -1,
-             start: str = "scenario", tasks: int = 0, task_seed: int = 0) -> Cell:
+             start: str = "scenario", tasks: int = 0, task_seed: int = 0, mode: str = "locked",
+             detection_delay: float = 0.0) -> Cell:
         """A cell with its id computed from the coordinates (``task``: index of a drawn task
         variant, -1 for the scenario's own task, of ``tasks`` drawn from ``task_seed``;
-        ``start``: ``scenario``, ``local`` or ``global``, see :data:`STARTS`)."""
+        ``start``: ``scenario``, ``local`` or ``global``, see :data:`STARTS`; ``mode``:
+        ``locked`` or ``free``, the id gains ``|mode=free`` only for free so that
+        locked-only campaigns keep their ids)."""
         j = "+".join(joints) if joints else "none"
         t = "none" if time_s is None else f"{time_s:.3f}"
         cid = f"{strategy}|{j}|t={t}|s={seed}"
@@ -71,13 +80,17 @@ class Cell:
             cid += f"|task={task}"
         if start != "scenario":
             cid += f"|start={start}"
-        return Cell(cid, strategy, tuple(joints), time_s, int(seed), int(task), start, int(tasks), int(task_seed))
+        if mode != "locked":
+            cid += f"|mode={mode}"
+        return Cell(cid, strategy, tuple(joints), time_s, int(seed), int(task), start, int(tasks), int(task_seed),
+                    mode, float(detection_delay))
 
     def failures(self) -> list[dict[str, Any]]:
-        """The ``failures`` override for the scenario."""
+        """The ``failures`` override for the scenario (a free failure brakes on detection)."""
         if self.time is None:
             return []
-        return [{"joint": j, "time": float(self.time), "mode": "locked", "detection_delay": 0.0} for j in self.joints]
+        return [{"joint": j, "time": float(self.time), "mode": self.mode, "detection_delay": float(self.detection_delay)}
+                for j in self.joints]
 
 
 def parse_times(text: str, duration: float, end_time: float, *, field: str = "--times") -> list[float]:
@@ -129,10 +142,14 @@ def plan_cells(
     *,
     tasks: int = 0,
     starts: Sequence[str] = ("scenario",),
+    modes: Sequence[str] = ("locked",),
+    delays: dict[str, float] | None = None,
 ) -> list[Cell]:
     """The campaign grid, sorted by cell id (see the module docstring): strategies x failure
-    sets x times x seeds, plus a no-failure cell per strategy and seed, for each start and
-    each of ``tasks`` task variants (the scenario's own task when 0).
+    sets x times x seeds x failure modes, plus a no-failure cell per strategy and seed (a
+    no-failure cell has no mode: it is shared by the modes), for each start and each of
+    ``tasks`` task variants (the scenario's own task when 0). ``delays``: the detection
+    delay (s) of each mode (default 0).
 
     ``scenario`` is only used for its timing (failure times must lie in
     ``[0, end_time)``); names are assumed validated (:func:`resolve_campaign`).
@@ -156,9 +173,9 @@ def plan_cells(
     for task, start, k, s in itertools.product(range(tasks) if tasks else [-1], starts, range(seeds), strategies):
         kw = {"task": task, "start": start, "tasks": tasks, "task_seed": base_seed}
         cells.append(Cell.make(s, (), None, base_seed + k, **kw))
-        for js in sets:
-            for t in times:
-                cells.append(Cell.make(s, js, float(t), base_seed + k, **kw))
+        for mode, js, t in itertools.product(modes, sets, times):
+            cells.append(Cell.make(s, js, float(t), base_seed + k, **kw, mode=mode,
+                                   detection_delay=float((delays or {}).get(mode, 0.0))))
     if len(cells) > MAX_CELLS:
         raise InputError(f"{len(cells)} cells: more than {MAX_CELLS}", field="campaign")
     ids = [c.cell_id for c in cells]
@@ -173,6 +190,42 @@ STARTS: tuple[str, ...] = ("scenario", "local", "global")
 
 MAX_TASKS = 1000
 """Most task variants of one campaign."""
+
+MODES: tuple[str, ...] = ("locked", "free")
+"""Failure modes a campaign can compare (``[[failures]] mode``): ``locked`` (the brake holds
+the joint at once) and ``free`` (the actuator gives no torque; the joint swings until the
+failure is detected, ``--detection-delay`` later, and its brake engages there)."""
+
+FREE_DETECTION_DELAY = 0.2
+"""Default detection delay (s) of the free cells: long enough for a joint to swing visibly
+(the iiwa's shoulder falls ~0.1 rad in 0.2 s), short against the path (seconds)."""
+
+MAX_DETECTION_DELAY = 3600.0
+"""Largest ``--detection-delay`` (s), as in ``[[failures]] detection_delay``."""
+
+
+def parse_modes(modes: str | Sequence[str]) -> list[str]:
+    """``--modes``: a comma list of :data:`MODES`."""
+    items = [x.strip() for x in modes.split(",")] if isinstance(modes, str) else list(modes)
+    items = [x for x in items if x]
+    if not items or any(x not in MODES for x in items) or len(set(items)) != len(items):
+        raise InputError(f"give distinct names among {', '.join(MODES)}, got {modes!r}", field="--modes")
+    return items
+
+
+def detection_delays(modes: Sequence[str], delay: float | None) -> dict[str, float]:
+    """The detection delay (s) of each mode: ``delay`` for every mode when given, else 0 for
+    ``locked`` and :data:`FREE_DETECTION_DELAY` for ``free``.
+
+    Raises:
+        InputError: ``delay`` not a finite number in ``[0, MAX_DETECTION_DELAY]``.
+    """
+    if delay is not None:
+        if not (isinstance(delay, (int, float)) and math.isfinite(delay) and 0.0 <= delay <= MAX_DETECTION_DELAY):
+            raise InputError(f"must be a number of seconds in [0, {MAX_DETECTION_DELAY:g}], got {delay!r}",
+                             field="--detection-delay")
+        return {m: float(delay) for m in modes}
+    return {m: (FREE_DETECTION_DELAY if m == "free" else 0.0) for m in modes}
 
 
 def parse_starts(starts: str | Sequence[str]) -> list[str]:
@@ -272,6 +325,8 @@ def resolve_campaign(
     quiet: bool = False,
     tasks: int = 0,
     starts: str | Sequence[str] = "scenario",
+    modes: str | Sequence[str] = "locked",
+    detection_delay: float | None = None,
 ) -> CampaignPlan:
     """Validate every input and build the plan; writes nothing.
 
@@ -297,10 +352,15 @@ def resolve_campaign(
     strat_ok = select_strategies(strat_list, kin.n - kin.m, source=base.source, quiet=quiet)
     start_list = parse_starts(starts)
     _check_tasks(base, tasks, seed)
-    cells = plan_cells(sc, strat_ok, jl, tl, failures, seeds, seed, tasks=tasks, starts=start_list)
-    arguments = {
+    mode_list = parse_modes(modes)
+    delays = detection_delays(mode_list, detection_delay)
+    cells = plan_cells(sc, strat_ok, jl, tl, failures, seeds, seed, tasks=tasks, starts=start_list,
+                       modes=mode_list, delays=delays)
+    arguments: dict[str, Any] = {
         "strategies": strat_ok, "joints": jl, "times": [float(t) for t in tl], "failures": int(failures),
         "seed": int(seed), "seeds": int(seeds), "tasks": int(tasks), "starts": start_list,
     }
+    if mode_list != ["locked"] or any(delays.values()):  # a locked-only campaign keeps its manifest
+        arguments.update(modes=mode_list, detection_delays=delays)
     out = Path(out_dir) if out_dir is not None else Path("runs") / f"campaign-{sc.display_name}"
     return CampaignPlan(p.resolve(), digest, sc, arguments, cells, names, out)

@@ -14,7 +14,13 @@ from typing import Any
 
 import numpy as np
 
-from ftcontrol.experiments.campaign.evaluation import campaign_evaluation, significance_lines, write_tolerance_plot
+from ftcontrol.experiments.campaign.evaluation import (
+    arm_label,
+    campaign_evaluation,
+    has_free_rows,
+    significance_lines,
+    write_tolerance_plot,
+)
 from ftcontrol.experiments.campaign.heatmaps import cell_coordinates, heatmap_grid, shared_scale, write_heatmap
 from ftcontrol.experiments.campaign.store import flag, num, read_manifest, read_results
 from ftcontrol.io.atomic import atomic_write_text
@@ -217,6 +223,8 @@ def _header_lines(man: dict[str, Any], finished: int) -> list[str]:
         + (" (both lock at the same time)" if args["failures"] == 2 else ""),
         f"- failure times (s): {', '.join(f'{t:.3f}' for t in args['times'])}",
         f"- seeds: {args['seeds']} (base seed {args['seed']})",
+        *([f"- failure modes: {', '.join(args['modes'])}; detection delay (s): "
+           + ", ".join(f"{m} {d:g}" for m, d in args["detection_delays"].items())] if "modes" in args else []),
         f"- cells: {finished} of {expected} finished" + ("" if finished == expected else " (**incomplete campaign**)"),
         "",
     ]
@@ -277,9 +285,41 @@ def _evaluation_lines(out: Path, rows: list[Row], man: dict[str, Any]) -> list[s
         ci_text = "-" if ci is None else f"{100 * ci[0]:.1f}-{100 * ci[1]:.1f} %"
         rate = "-" if e["completion_rate"] is None else f"{100 * e['completion_rate']:.1f} %"
         lines.append(f"| {name} | {e['failure_cells']} | {e['completed']} | {rate} | {ci_text} |")
+    lines += _certified_lines(ev)
     lines += ["", "## Paired tests (exact McNemar, same cells)", ""] + significance_lines(ev)
     lines += ["", "## Completion against the tolerance", "", f"![tolerance curve]({plot.name})"]
     return lines
+
+
+def _certified_lines(ev: dict[str, Any]) -> list[str]:
+    """The Markdown of the certified failures (arms whose rows carry ``guaranteed``)."""
+    arms = {k: e for k, e in ev["strategies"].items() if e.get("certified_cells")}
+    if not arms:
+        return []
+    lines = ["", "## Failures inside the certified ranges (ft-limits)", "",
+             "| arm | failure cells | guaranteed | of them recovered | of them completed |", "|---|---|---|---|---|"]
+    for name, e in arms.items():
+        lines.append(f"| {name} | {e['certified_cells']} | {e['guaranteed']} | {e['guaranteed_recovered']} | "
+                     f"{e['guaranteed_completed']} |")
+    return lines
+
+
+def _arms(rows: Sequence[Row], strategies: Sequence[str]) -> tuple[dict[str, list[Row]], list[str]]:
+    """Rows by arm (:func:`arm_label`; a no-failure row joins every arm of its strategy and
+    start), and the arms in the order of ``strategies``."""
+    with_mode = has_free_rows(rows)
+    by: dict[str, list[Row]] = defaultdict(list)
+    for r in rows:
+        if r["failed_joints"] or not with_mode:
+            by[arm_label(r, with_mode=with_mode)].append(r)
+    for r in rows:
+        if with_mode and not r["failed_joints"]:
+            base = arm_label(r)
+            for a in [a for a in by if a.rsplit("/", 1)[0] == base]:
+                by[a].append(r)
+    order = {s: i for i, s in enumerate(strategies)}
+    arms = sorted(by, key=lambda a: (order.get(by[a][0]["strategy"], len(order)), a))
+    return by, arms
 
 
 def _finite(x: Any) -> Any:
@@ -304,16 +344,14 @@ def write_report(out_dir: str | Path, *, show: bool = False) -> Path:
     man = read_manifest(out)
     args = man["arguments"]
     rows = sorted(read_results(out / "results.csv"), key=lambda r: r["cell_id"])
-    by: dict[str, list[Row]] = defaultdict(list)
-    for r in rows:
-        by[r["strategy"]].append(r)
-    strategies = [s for s in args["strategies"] if s in by]
+    by, strategies = _arms(rows, args["strategies"])
     stats = {s: strategy_stats(s, by[s]) for s in strategies}
     ranking = rank_strategies(stats)
     table_rows = [_table_row(i, stats[s]) for i, s in enumerate(ranking, 1)]
     joints_order = list(man.get("joints_of_arm", args["joints"]))
     scale = shared_scale([heatmap_grid(by[s], joints_order, args["times"])[2] for s in strategies], rows)
-    heat = [write_heatmap(out / f"heatmap_{s}.png", s, by[s], joints_order, args["times"], scale) for s in strategies]
+    heat = [write_heatmap(out / f"heatmap_{s.replace('/', '_')}.png", s, by[s], joints_order, args["times"], scale)
+            for s in strategies]
     lines = _header_lines(man, len(rows)) + _table_lines(table_rows, ranking)
     lines += ["- " + _compare_pair(a, b, by, int(args["seeds"])) for a, b in zip(ranking, ranking[1:])]
     lines += _evaluation_lines(out, rows, man)

@@ -46,14 +46,16 @@ __all__ = [
 
 CAMPAIGN_FORMAT = "ftcontrol.campaign/1"
 
-CELL_COLUMNS: tuple[str, ...] = ("cell_id", "strategy", "failed_joints", "failure_time", "seed", "task", "start", "task_params")
+CELL_COLUMNS: tuple[str, ...] = ("cell_id", "strategy", "failed_joints", "failure_time", "seed", "task", "start", "task_params",
+                                  "mode", "detection_delay")
 """Cell coordinates in ``results.csv`` (``failed_joints`` is ``"j1"`` or ``"j1+j3"``, empty
 for the no-failure cell; ``failure_time`` in s, empty for the no-failure cell; ``task`` the
 task variant's index, empty for the scenario's own task, with ``task_params`` its
-parameters as compact JSON; ``start``: ``scenario``, ``local`` or ``global``)."""
+parameters as compact JSON; ``start``: ``scenario``, ``local`` or ``global``; ``mode``:
+``locked`` or ``free``, empty for the no-failure cell, with ``detection_delay`` in s)."""
 
 METRIC_COLUMNS: tuple[str, ...] = (
-    "task_completed",
+    "task_completed", "guaranteed", "failure_angle", "locked_angle",
     "pre_rms_position", "pre_max_position", "pre_rms_orientation", "pre_max_orientation",
     "post_rms_position", "post_max_position", "post_rms_orientation", "post_max_orientation",
     "task_recovered", "post_recovery_rms_position", "post_recovery_max_position", "post_recovery_rms_orientation",
@@ -87,6 +89,10 @@ def flatten_summary(summary: dict[str, Any]) -> dict[str, Any]:
     ``tracking.pre_failure.X`` becomes ``pre_X``, ``tracking.post_failure.X`` ``post_X``,
     ``tracking.post_recovery.X`` ``post_recovery_X``, ``lock_transient.peak_X`` ``lock_peak_X``
     and ``lock_transient.recovery_time`` ``recovery_time``; the other scalars keep their names.
+    From ``failures``: ``guaranteed`` is true when every failure locked inside the certified
+    ranges of ``ft-limits`` (only the first failure can be: a second one is never certified),
+    false when one did not, empty without a certificate or a failure; ``failure_angle`` and
+    ``locked_angle`` (rad) are the first failure's.
     """
     flat: dict[str, Any] = {}
     for phase, prefix in (("pre_failure", "pre_"), ("post_failure", "post_"), ("post_recovery", "post_recovery_")):
@@ -97,6 +103,11 @@ def flatten_summary(summary: dict[str, Any]) -> dict[str, Any]:
     for k, v in summary.items():
         if k != "seed" and (v is None or isinstance(v, (bool, int, float))):
             flat[k] = v
+    fails = summary.get("failures") or []
+    g = [f.get("guaranteed") for f in fails]
+    flat["guaranteed"] = None if not g or all(x is None for x in g) else all(x is True for x in g)
+    if fails:
+        flat["failure_angle"], flat["locked_angle"] = fails[0].get("failure_angle"), fails[0].get("locked_angle")
     return {k: flat.get(k) for k in METRIC_COLUMNS}
 
 

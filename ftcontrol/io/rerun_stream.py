@@ -33,7 +33,7 @@ from ftcontrol.io.blueprint import frame_points, make_blueprint, send_failure_ma
 from ftcontrol.io.rerun_arm import body_entities, framing_points, moving_bodies, replay_kinematics, send_label, send_model_geometry
 from ftcontrol.sim.trace import FailureEvent, RunTrace
 
-__all__ = ["APPLICATION_ID", "INCOMPLETE_MESSAGE", "RecordingStreamer"]
+__all__ = ["APPLICATION_ID", "INCOMPLETE_MESSAGE", "RecordingStreamer", "detection_text", "failure_text"]
 
 FloatArray = NDArray[np.float64]
 
@@ -53,6 +53,28 @@ _TARGET_COLOR = (0, 200, 255)
 _TARGET_PATH_COLOR = (120, 200, 255)
 _TRACE_COLOR = (255, 170, 0)
 _FAILURE_COLOR = (230, 20, 20)
+
+
+def failure_text(ev: FailureEvent, r_txt: str) -> str:
+    """The ``events`` entry at a failure: a locked joint's lock angle; a free joint's angle
+    when its actuator was released (it swings from there until detection)."""
+    if ev.mode == "free":
+        return (f"joint {ev.joint} free-swinging at t={ev.time:.2f} s (actuator released, no torque), "
+                f"failure angle {ev.failure_angle:.2f} rad, r={r_txt} before failure")
+    return f"joint {ev.joint} {ev.mode} at t={ev.time:.2f} s, angle {ev.locked_angle:.2f} rad, r={r_txt} before failure"
+
+
+def detection_text(ev: FailureEvent) -> str:
+    """The ``events`` entry at a delayed detection; for a free joint, where its brake locked
+    it and how far it swung from the failure angle (or that it stays passive)."""
+    text = (f"controller detected the failure of joint {ev.joint} at t={ev.detected_time:.2f} s "
+            f"(delay {ev.detected_time - ev.time:.3f} s)")
+    if ev.mode != "free":
+        return text
+    if not math.isfinite(ev.locked_angle):
+        return text + f"; no brake: the free joint stays passive (failed at {ev.failure_angle:.2f} rad)"
+    return (text + f"; brake locked it at {ev.locked_angle:.2f} rad after a swing of "
+            f"{ev.locked_angle - ev.failure_angle:+.3f} rad from the failure angle {ev.failure_angle:.2f} rad")
 
 
 def _joint_color(i: int) -> tuple[int, int, int]:
@@ -258,14 +280,12 @@ class RecordingStreamer:
                 self._events_sent.add((ev.joint, "fail"))
                 r_txt = f"{ev.r_at_failure:.2f}" if math.isfinite(ev.r_at_failure) else "n/a"
                 times.append(float(ev.time))
-                texts.append(f"joint {ev.joint} {ev.mode} at t={ev.time:.2f} s, angle {ev.locked_angle:.2f} rad, "
-                             f"r={r_txt} before failure")
+                texts.append(failure_text(ev, r_txt))
             delayed = not math.isclose(ev.detected_time, ev.time, rel_tol=0.0, abs_tol=1e-9)
             if delayed and ev.detected_time <= last + 1e-9 and (ev.joint, "detect") not in self._events_sent:
                 self._events_sent.add((ev.joint, "detect"))
                 times.append(float(ev.detected_time))
-                texts.append(f"controller detected the failure of joint {ev.joint} at t={ev.detected_time:.2f} s "
-                             f"(delay {ev.detected_time - ev.time:.3f} s)")
+                texts.append(detection_text(ev))
             sel = replay.rows[tc[replay.rows] >= ev.time - 1e-9]
             if 0 <= ev.index < n and sel.size:
                 anchor = replay.xanchor[np.searchsorted(replay.rows, sel), ev.index]

@@ -62,7 +62,8 @@ from ftcontrol.sim.physics import (
     engage_brake,
     release_actuator,
 )
-from ftcontrol.sim.ft_limits import FT_SEARCH, FTCertificate, certify_limits
+from ftcontrol.sim.ft_cache import cached_certificate
+from ftcontrol.sim.ft_limits import FTCertificate
 from ftcontrol.sim.scenario import Scenario
 from ftcontrol.sim.estimate import RunEstimate, check_estimate, estimate_run
 from ftcontrol.sim.start import optimize_start, resolve_initial_q
@@ -425,7 +426,7 @@ def build_simulation(sc: Scenario, *, strategy: str | None = None) -> Simulation
 
     substeps = max(1, int(round(1.0 / (config.rate * float(model.opt.timestep)))))
     check_estimate(sc, estimate_run(sc.end_time, substeps * float(model.opt.timestep), substeps, kin.n))
-    cert = certify_limits(kin, path, q0, **FT_SEARCH) if config.strategy == "ft-limits" else None
+    cert = cached_certificate(sc, kin, path, q0) if config.strategy == "ft-limits" else None
     extra = [] if cert is None else [ArtificialLimit(kin, cert.ranges, vlim, config.limit_gain)]
     ctrl = FaultTolerantController(kin, config, vlim, extra_limits=extra)
     return Simulation(sc, model, d, kin, ctrl, path, failures, q0, substeps, actuation, brake_ids, cert)

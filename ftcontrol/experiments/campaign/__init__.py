@@ -12,12 +12,17 @@ The grid (:func:`plan_cells`)
     ``duration * (k + 0.5) / N``, k = 0..N-1, i.e. the midpoints of N equal slices of the
     path (strictly inside it); ``--times 1.5,3`` (anything with a '.' or a ',') is an
     explicit list of seconds, each within ``[0, end_time)`` (write ``3.0`` for the single
-    time 3 s). With ``--failures 2`` both joints of a pair lock at the same instant, with
-    no detection delay. Cell ``seed`` = ``--seed`` + seed index; it replaces the
+    time 3 s). With ``--failures 2`` both joints of a pair fail at the same instant.
+    ``--modes locked,free`` multiplies the failure cells by the failure mode: ``locked``
+    (braked at once, detected after ``--detection-delay``, default 0) or ``free`` (the
+    actuator gives no torque, the joint swings until detection, default 0.2 s later, where
+    its brake engages). Cell ``seed`` = ``--seed`` + seed index; it replaces the
     scenario's ``seed``, which seeds the ``[initial] noise`` perturbation of the start.
 
 Cell ids
-    ``<strategy>|<joints or 'none'>|t=<time, 3 decimals, or 'none'>|s=<seed>``; stable
+    ``<strategy>|<joints or 'none'>|t=<time, 3 decimals, or 'none'>|s=<seed>``, then
+    ``|task=..``, ``|start=..`` and ``|mode=free`` where they apply (a locked-only
+    campaign keeps its ids); stable
     across runs and used as the sort key of every report.
 
 Output folder (default ``runs/campaign-<scenario name>``)

@@ -198,7 +198,8 @@ failure is detected, ``--detection-delay`` later, and its brake engages there)."
 
 FREE_DETECTION_DELAY = 0.2
 """Default detection delay (s) of the free cells: long enough for a joint to swing visibly
-(the iiwa's shoulder falls ~0.1 rad in 0.2 s), short against the path (seconds)."""
+(on the iiwa campaign circle the shoulder j2, failing at 2 s, falls 0.25 rad in 0.2 s),
+short against the paths (seconds)."""
 
 MAX_DETECTION_DELAY = 3600.0
 """Largest ``--detection-delay`` (s), as in ``[[failures]] detection_delay``."""

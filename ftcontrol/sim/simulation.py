@@ -62,7 +62,8 @@ from ftcontrol.sim.physics import (
     engage_brake,
     release_actuator,
 )
-from ftcontrol.sim.ft_limits import FT_SEARCH, FTCertificate, certify_limits
+from ftcontrol.sim.ft_cache import cached_certificate
+from ftcontrol.sim.ft_limits import FTCertificate
 from ftcontrol.sim.scenario import Scenario
 from ftcontrol.sim.estimate import RunEstimate, check_estimate, estimate_run
 from ftcontrol.sim.start import optimize_start, resolve_initial_q
@@ -205,10 +206,12 @@ class Simulation:
             st.q_ref[f.index] = ev.locked_angle if math.isfinite(ev.locked_angle) else st.q_ref[f.index]
 
     def _guaranteed(self, st: _RunState, index: int, angle: float) -> bool | None:
-        """Whether a lock of ``index`` at ``angle`` is certified (first failure only)."""
+        """Whether a lock of ``index`` at ``angle`` is certified (the first failure only: no
+        other joint has failed before, or at the same instant)."""
         if self.certificate is None:
             return None
-        return len(st.events) == 1 and self.certificate.contains(index, angle)
+        first = all(e.index == index for e in st.events.values())
+        return first and self.certificate.contains(index, angle)
 
     def _control_step(self, st: _RunState, rec: RunTrace, k: int, t: float) -> FloatArray:
         """One controller step at time ``t``, recorded in row ``k``; returns the commanded qdot."""
@@ -423,7 +426,7 @@ def build_simulation(sc: Scenario, *, strategy: str | None = None) -> Simulation
 
     substeps = max(1, int(round(1.0 / (config.rate * float(model.opt.timestep)))))
     check_estimate(sc, estimate_run(sc.end_time, substeps * float(model.opt.timestep), substeps, kin.n))
-    cert = certify_limits(kin, path, q0, **FT_SEARCH) if config.strategy == "ft-limits" else None
+    cert = cached_certificate(sc, kin, path, q0) if config.strategy == "ft-limits" else None
     extra = [] if cert is None else [ArtificialLimit(kin, cert.ranges, vlim, config.limit_gain)]
     ctrl = FaultTolerantController(kin, config, vlim, extra_limits=extra)
     return Simulation(sc, model, d, kin, ctrl, path, failures, q0, substeps, actuation, brake_ids, cert)

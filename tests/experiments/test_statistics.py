@@ -56,3 +56,11 @@ def test_completion_curve_counts() -> None:
     errs = [0.001, 0.004, None, 0.02, float("nan"), 0.0005]
     curve = completion_curve(errs, [0.0005, 0.002, 0.005, 0.05])
     assert curve == [1 / 6, 2 / 6, 3 / 6, 4 / 6]
+
+
+def test_holm_adjustment_by_hand() -> None:
+    from ftcontrol.experiments.campaign.evaluation import holm_adjusted
+
+    # sorted p: 0.01 (x3), 0.02 (x2) -> 0.04, 0.03 (x1) -> 0.04 (monotone), unsorted input order kept
+    assert holm_adjusted([0.03, 0.01, 0.02]) == pytest.approx([0.04, 0.03, 0.04])
+    assert holm_adjusted([0.5, 0.9]) == [1.0, 1.0] and holm_adjusted([]) == []

@@ -9,7 +9,8 @@ For every strategy, over its failure cells (rows with a failed joint):
   carry it;
 * ``pairs``: every two strategies paired on their common cells (same failed joints, failure
   time, seed and task), ``a_only``/``b_only`` the cells only one of them completes and the
-  exact McNemar ``mcnemar_p``; a difference is called significant when ``p < 0.05``;
+  exact McNemar ``mcnemar_p`` and its Holm-Bonferroni adjustment over all pairs
+  ``holm_p``; a difference is called significant when ``holm_p < 0.05``;
 * ``guaranteed``/``guaranteed_recovered`` (``ft-limits`` rows): the cells whose failure
   locked inside the certified ranges, and how many of them recovered their task;
 * arms: a row's strategy, with ``@local``/``@global`` for those starts and, when the
@@ -32,7 +33,7 @@ from typing import Any
 from ftcontrol.experiments.campaign.statistics import DEFAULT_TOLERANCES, completion_curve, mcnemar_exact_p, wilson_interval
 from ftcontrol.experiments.campaign.store import flag, num
 
-__all__ = ["REPORT_JSON_FORMAT", "SIGNIFICANCE", "arm_label", "campaign_evaluation", "has_free_rows", "significance_lines",
+__all__ = ["REPORT_JSON_FORMAT", "SIGNIFICANCE", "arm_label", "campaign_evaluation", "has_free_rows", "holm_adjusted", "significance_lines",
            "write_tolerance_plot"]
 
 Row = dict[str, str]
@@ -98,9 +99,24 @@ def _pairs(by: dict[str, dict[str, Row]]) -> list[dict[str, Any]]:
         a_only = sum(flag(by[a][k]["task_completed"]) and not flag(by[b][k]["task_completed"]) for k in common)
         b_only = sum(flag(by[b][k]["task_completed"]) and not flag(by[a][k]["task_completed"]) for k in common)
         p = mcnemar_exact_p(a_only, b_only)
-        out.append({"a": a, "b": b, "cells": len(common), "a_only": a_only, "b_only": b_only, "mcnemar_p": p,
-                    "significant": p < SIGNIFICANCE})
+        out.append({"a": a, "b": b, "cells": len(common), "a_only": a_only, "b_only": b_only, "mcnemar_p": p})
+    for pair, adj in zip(out, holm_adjusted([x["mcnemar_p"] for x in out])):
+        pair["holm_p"] = adj
+        pair["significant"] = adj < SIGNIFICANCE
     return out
+
+
+def holm_adjusted(pvalues: Sequence[float]) -> list[float]:
+    """Holm-Bonferroni adjusted p-values (family-wise error over all the pairs compared):
+    sorted ascending, ``p_(i) (m - i + 1)`` made non-decreasing, capped at 1."""
+    m = len(pvalues)
+    order = sorted(range(m), key=lambda i: pvalues[i])
+    adj = [0.0] * m
+    running = 0.0
+    for rank, i in enumerate(order):
+        running = max(running, min(1.0, (m - rank) * pvalues[i]))
+        adj[i] = running
+    return adj
 
 
 def _curve(by: dict[str, dict[str, Row]], column: str, tolerances: Sequence[float]) -> dict[str, list[float]]:
@@ -138,12 +154,14 @@ def significance_lines(report: dict[str, Any]) -> list[str]:
         if p["a_only"] + p["b_only"] == 0:
             lines.append(f"- {a} vs {b}: identical outcome on all {p['cells']} common cells (no discordant cell): no difference.")
             continue
+        head = (f"- {a} vs {b}: {p['a_only']} cells only {a} completes, {p['b_only']} only {b} (of {p['cells']}); "
+                f"exact McNemar p = {p['mcnemar_p']:.3g} (Holm-adjusted {p['holm_p']:.3g})")
+        if p["a_only"] == p["b_only"]:
+            lines.append(head + ": no difference in either direction.")
+            continue
         better = a if p["a_only"] > p["b_only"] else b
         verdict = "significant" if p["significant"] else "**not** significant"
-        lines.append(
-            f"- {a} vs {b}: {p['a_only']} cells only {a} completes, {p['b_only']} only {b} (of {p['cells']}); "
-            f"exact McNemar p = {p['mcnemar_p']:.3g}: {better}'s advantage is {verdict} at {SIGNIFICANCE}."
-        )
+        lines.append(head + f": {better}'s advantage is {verdict} at {SIGNIFICANCE} after the Holm correction.")
     return lines
 
 

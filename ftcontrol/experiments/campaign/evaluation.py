@@ -189,7 +189,8 @@ def write_tolerance_plot(report: dict[str, Any], path: Path, title: str, toleran
     if tolerance_m is not None:
         ax.axvline(tolerance_m * 1e3, color="0.4", linewidth=0.9, linestyle=":", label=f"scenario tolerance {tolerance_m * 1e3:g} mm")
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8, loc="lower right")
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=8, loc="lower right")
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=120)
     return path

@@ -140,3 +140,53 @@ def test_valid_scenarios_run(capsys: pytest.CaptureFixture[str], duration: float
         s = json.loads(capsys.readouterr().out)  # strict JSON: no NaN / Infinity
         assert s["complete"] is True and s["control_steps"] >= 1
         COUNTS["valid_runs"] += 1
+
+
+_WORD = st.text(alphabet="qxz#%", min_size=1, max_size=6)  # never a valid name, never an option
+_NEG = st.integers(max_value=-1).map(str)
+_BAD_FLOAT = st.sampled_from(["nan", "inf", "-inf", "-1", "1e999", "abc"])
+GENERATED_OPTIONS: dict[str, dict[str, st.SearchStrategy[str]]] = {
+    "campaign": {
+        "--times": st.one_of(st.just("0"), st.integers(1001, 10**9).map(str), _WORD, _NEG),
+        "--workers": st.one_of(st.just("0"), _NEG, st.integers(257, 10**9).map(str), _WORD),
+        "--seed": st.one_of(_NEG, st.integers(2**32, 2**64).map(str), _WORD),
+        "--seeds": st.one_of(st.just("0"), _NEG, st.integers(10**6, 10**9).map(str)),
+        "--tasks": st.one_of(_NEG, st.integers(1001, 10**9).map(str), _WORD),
+        "--starts": _WORD,
+        "--modes": _WORD,
+        "--detection-delay": _BAD_FLOAT,
+        "--strategies": _WORD,
+        "--joints": _WORD,
+        "--failures": st.sampled_from(["0", "3", "-1", "x"]),
+    },
+    "compare": {"--workers": st.one_of(st.just("0"), _NEG, _WORD), "--strategies": _WORD},
+    "run": {"--strategy": _WORD},
+}
+
+
+@st.composite
+def generated_command_line(draw: st.DrawFn) -> list[str]:
+    command = draw(st.sampled_from(sorted(GENERATED_OPTIONS)))
+    option = draw(st.sampled_from(sorted(GENERATED_OPTIONS[command])))
+    return [command, option, draw(GENERATED_OPTIONS[command][option])]
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(opts=generated_command_line())
+def test_generated_broken_command_lines(capsys: pytest.CaptureFixture[str], opts: list[str]) -> None:
+    """Every option of every command with a generated out-of-range or nonsense value: exit 2,
+    one line naming the option, nothing written."""
+    with tempfile.TemporaryDirectory() as d:
+        root = Path(d)
+        sc = write_planar3r_scenario(root, duration=0.3)
+        out = root / "out"
+        capsys.readouterr()
+        try:
+            code = main([opts[0], str(sc), *opts[1:], "--out", str(out)])
+        except SystemExit as exc:  # argparse usage errors
+            code = int(exc.code or 0)
+        cap = capsys.readouterr()
+        assert code == 2 and cap.err.count("\n") == 1 and "Traceback" not in cap.err, (opts, cap.err)
+        assert opts[1] in cap.err or opts[1].lstrip("-") in cap.err, (opts, cap.err)
+        assert not out.exists() and not (root / "runs").exists()
+        COUNTS["broken_command_lines"] += 1

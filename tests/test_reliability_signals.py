@@ -169,3 +169,44 @@ def test_workers_end_when_the_parent_is_killed(tmp_path: Path) -> None:
         time.sleep(0.2)
     assert not [c for c in children if _alive(c)], "workers watch their parent and end"
     proc.communicate(timeout=20)
+
+
+KILLS = 8
+
+
+def test_sigkill_at_random_moments_including_the_final_writes(tmp_path: Path) -> None:
+    """SIGKILL a short run at seeded random moments from start-up to the end (so some kills
+    land in the final writes): whatever is left is readable and never claims more than it has.
+    A summary is valid JSON; one that says complete has its readable ``run.rrd`` with every
+    step; a recording (partial or final) reads back with increasing times."""
+    sc = write_planar3r_scenario(tmp_path, duration=1.5)
+    probe = tmp_path / "probe"
+    t0 = time.monotonic()
+    done = _start(["run", str(sc), "--out", str(probe)], tmp_path)
+    done.communicate(timeout=120)
+    total = time.monotonic() - t0  # the whole command, start-up and final writes included
+    kinds: set[str] = set()
+    for k in range(KILLS):
+        out = tmp_path / f"out{k}"
+        proc = _start(["run", str(sc), "--out", str(out)], tmp_path)
+        time.sleep(RNG.uniform(0.5, 1.1) * total)
+        proc.kill()
+        proc.communicate(timeout=20)
+        summary = out / "summary.json"
+        if summary.exists():
+            s = json.loads(summary.read_text())  # never torn (atomic replace)
+            kinds.add(s["status"])
+            if s["status"] == "complete":
+                t, _ = read_series(out / "run.rrd", "measures/w")
+                assert t.size == s["control_steps"] and s["complete"] is True
+            else:
+                assert s["complete"] is False
+        for rrd in (out / "run.rrd", out / "run.partial.rrd"):
+            if rrd.exists() and rrd.stat().st_size:
+                try:
+                    t, _ = read_series(rrd, "measures/w")
+                except KeyError:  # killed before the first chunk: a readable header, no series yet
+                    continue
+                assert t.size == 0 or np.all(np.diff(t) > 0)
+    print(f"SIGKILL outcomes: {sorted(kinds)}")
+    assert kinds, "some kill left a summary"

@@ -60,6 +60,12 @@ class DHTable:
     modified: bool = False
 
 
+MAX_LENGTH = 100.0
+"""Largest |a| and |d| of a DH row (m): an arm link longer than 100 m is a typo."""
+MAX_ANGLE = 100.0
+"""Largest |alpha| and |theta| of a DH row (rad)."""
+
+
 def _parse_number(text: str, *, source: str, line: int, column: str) -> float:
     field = f"line {line}, column '{column}'"
     stripped = text.strip()
@@ -69,6 +75,10 @@ def _parse_number(text: str, *, source: str, line: int, column: str) -> float:
         raise DHTableError(f"not a number: {text!r}", source=source, field=field) from None
     if not math.isfinite(value):
         raise DHTableError(f"not a finite number: {text!r}", source=source, field=field)
+    limit = MAX_ANGLE if column in ("alpha", "theta") else MAX_LENGTH
+    unit = "rad" if column in ("alpha", "theta") else "m"
+    if abs(value) > limit:
+        raise DHTableError(f"{value:g} {unit} is outside [-{limit:g}, {limit:g}] {unit}", source=source, field=field)
     return value
 
 

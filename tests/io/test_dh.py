@@ -281,6 +281,13 @@ def test_not_finite(tmp_path: Path, bad: str) -> None:
     _expect_error(p, "line 2", "column 'd'", "finite")
 
 
+@pytest.mark.parametrize(("row", "column"), [("1e308,0,0,0", "a"), ("0,-5e3,0,0", "d"), ("0,0,1e6,0", "alpha"), ("0,0,0,-1e20", "theta")])
+def test_out_of_range(tmp_path: Path, row: str, column: str) -> None:
+    """Huge entries are refused (they would overflow into NaN in the MJCF), naming the cell."""
+    p = write(tmp_path, f"a,d,alpha,theta\n{row}\n0,0.1,0,0\n")
+    _expect_error(p, "line 2", f"column '{column}'", "outside")
+
+
 def test_missing_value(tmp_path: Path) -> None:
     p = write(tmp_path, "a,d,alpha,theta\n0,0.3,0\n")
     _expect_error(p, "line 2", "column 'theta'", "missing value")

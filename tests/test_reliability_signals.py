@@ -210,3 +210,26 @@ def test_sigkill_at_random_moments_including_the_final_writes(tmp_path: Path) ->
                 assert t.size == 0 or np.all(np.diff(t) > 0)
     print(f"SIGKILL outcomes: {sorted(kinds)}")
     assert kinds, "some kill left a summary"
+
+
+def _mount_tiny(path: Path) -> bool:
+    path.mkdir(parents=True, exist_ok=True)
+    res = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(path)], capture_output=True)
+    return res.returncode == 0
+
+
+def test_full_disk_is_a_one_line_error(tmp_path: Path) -> None:
+    """A run whose output folder fills up (a 64 KiB tmpfs) ends with exit 2 and one
+    ``ftcontrol: error:`` line saying the recording could not be written, not a traceback."""
+    disk = tmp_path / "tiny"
+    if os.geteuid() != 0 or not _mount_tiny(disk):
+        pytest.skip("needs root and tmpfs mounts to make a full disk")
+    try:
+        sc = write_planar3r_scenario(tmp_path, duration=6.0)
+        proc = subprocess.run([sys.executable, "-m", "ftcontrol.cli", "run", str(sc), "--out", str(disk / "out")],
+                              cwd=tmp_path, env=_env(), capture_output=True, text=True, timeout=120)
+        ours = [ln for ln in proc.stderr.splitlines() if ln.startswith("ftcontrol:")]
+        assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr
+        assert len(ours) == 1 and "disk" in ours[0], proc.stderr
+    finally:
+        subprocess.run(["umount", str(disk)], capture_output=True)

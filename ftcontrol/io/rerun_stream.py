@@ -33,7 +33,7 @@ from ftcontrol.io.blueprint import frame_points, make_blueprint, send_failure_ma
 from ftcontrol.io.rerun_arm import body_entities, framing_points, moving_bodies, replay_kinematics, send_label, send_model_geometry
 from ftcontrol.sim.trace import FailureEvent, RunTrace
 
-__all__ = ["APPLICATION_ID", "INCOMPLETE_MESSAGE", "RecordingStreamer", "detection_text", "failure_text"]
+__all__ = ["APPLICATION_ID", "INCOMPLETE_MESSAGE", "RecordingStreamer", "RecordingWriteError", "detection_text", "failure_text"]
 
 FloatArray = NDArray[np.float64]
 
@@ -89,6 +89,11 @@ def _f64(a: Any) -> FloatArray:
     return np.asarray(a, dtype=np.float64)
 
 
+class RecordingWriteError(OSError):
+    """The recording could not be written (the disk is full, the folder went away): one line,
+    not a traceback; the run's summary still says what was simulated."""
+
+
 class RecordingStreamer:
     """Send one run to a recording file (and a live viewer) chunk by chunk.
 
@@ -140,6 +145,8 @@ class RecordingStreamer:
         self.rec.set_sinks(*sinks)
         self.flush_timeout = 10.0 if live is not None else 1e38  # a vanished viewer must not block the run
         self.sent = 0
+        self.failed: RecordingWriteError | None = None
+        self.path = path
         self._moving = moving_bodies(model, kinematics)
         self._bodies: list[str] = []
         self._frame_pts: list[FloatArray] = []  # what the 3D camera must show (arm over the run, path)
@@ -206,6 +213,16 @@ class RecordingStreamer:
             fails = [(j, t, d) for j, (t, d) in sorted(self._failures.items(), key=lambda x: x[1])]
             send_failure_marks(self.rec, fails, {k: [np.asarray(v)] for k, v in self._spans.items()})
 
+    def _flush(self, timeout: float) -> None:
+        """Flush the sinks; a dead file writer (a full disk) becomes a :class:`RecordingWriteError`."""
+        if self.failed is not None:
+            raise self.failed
+        try:
+            self.rec.flush(timeout_sec=timeout)
+        except RuntimeError as exc:
+            self.failed = RecordingWriteError(f"cannot write the recording {self.path}: {exc} (is the disk full?)")
+            raise self.failed from None
+
     def _style(self, entity: str, make: Callable[[], Any]) -> None:
         """Log ``make()`` as the entity's static style, once (built only the first time)."""
         if entity not in self._styled:
@@ -219,7 +236,7 @@ class RecordingStreamer:
             return
         # the previous chunk's write started a chunk of simulation ago: wait until it is on disk
         # (a kill loses at most the chunk being written), then encode this one
-        self.rec.flush(timeout_sec=self.flush_timeout)
+        self._flush(self.flush_timeout)
         t = _f64(record.t)
         if start == 0 or self._last_time is None:
             self._first_chunk(record, t, start, stop)
@@ -236,7 +253,7 @@ class RecordingStreamer:
         self._send_series(record, start, stop, tc)
         self._last_time = float(tc[-1])
         self.sent = stop
-        self.rec.flush(timeout_sec=0.0)  # start writing this chunk in the background
+        self._flush(0.0)  # start writing this chunk in the background
 
     def _send_bodies(self, replay: Any, tc: FloatArray) -> None:
         bt = tc[replay.rows]
@@ -346,13 +363,15 @@ class RecordingStreamer:
             if not complete:
                 self._send_events([self._last_time if self._last_time is not None else 0.0], [INCOMPLETE_MESSAGE],
                                   ["ERROR"])
-            self.rec.flush(timeout_sec=self.flush_timeout)
+            if self.failed is None:
+                self.rec.flush(timeout_sec=self.flush_timeout)
         finally:
             self.rec.disconnect()
 
     def close(self) -> None:
         """Flush what was sent and close the sinks (no closing properties)."""
         try:
-            self.rec.flush(timeout_sec=self.flush_timeout)
+            if self.failed is None:
+                self.rec.flush(timeout_sec=self.flush_timeout)
         finally:
             self.rec.disconnect()

@@ -16,9 +16,10 @@ For every strategy, over its failure cells (rows with a failed joint):
 * arms: a row's strategy, with ``@local``/``@global`` for those starts and, when the
   campaign has free failures (``--modes``), ``/locked`` or ``/free`` (e.g.
   ``relative-maximin/free``); every arm is paired with every other on the same cells;
-* ``tolerance_curve``: the completion rate as a function of the position tolerance, 0.5 mm to
-  50 mm, from the post-failure maximum position error (and, where rows carry it, the
-  post-recovery one); for pose tasks the orientation tolerance stays as in the scenario.
+* ``tolerance_curve``: ``tolerances_m`` (0.5 mm to 50 mm) and, per strategy, the completion rate
+  at each tolerance from the post-failure maximum position error (also under ``post_failure``)
+  and, where rows carry it, from the post-recovery one (under ``post_recovery``); for pose tasks
+  the orientation tolerance stays as in the scenario.
 """
 
 from __future__ import annotations
@@ -143,6 +144,8 @@ def campaign_evaluation(rows: Sequence[Row], tolerances: Sequence[float] = DEFAU
     }
     if fail and "post_recovery_max_position" in fail[0]:
         report["tolerance_curve"]["post_recovery"] = _curve(by, "post_recovery_max_position", tolerances)
+    # each strategy's curve also at the top level of tolerance_curve (the completion criterion: post-failure)
+    report["tolerance_curve"].update(report["tolerance_curve"]["post_failure"])
     return report
 
 

@@ -109,6 +109,12 @@ BROKEN_OPTIONS = [
 @settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(opts=st.sampled_from(BROKEN_OPTIONS))
 def test_broken_command_line_is_one_line_error(capsys: pytest.CaptureFixture[str], opts: list[str]) -> None:
+    _assert_one_line_refusal(capsys, opts)
+
+
+def _assert_one_line_refusal(capsys: pytest.CaptureFixture[str], opts: list[str]) -> None:
+    """``ftcontrol <command> SCENARIO <option> <value> --out OUT`` exits 2 with one line naming
+    the option, no traceback, and writes nothing."""
     with tempfile.TemporaryDirectory() as d:
         root = Path(d)
         sc = write_planar3r_scenario(root, duration=0.3)
@@ -120,8 +126,8 @@ def test_broken_command_line_is_one_line_error(capsys: pytest.CaptureFixture[str
             code = int(exc.code or 0)
         cap = capsys.readouterr()
         assert code == 2 and cap.err.count("\n") == 1 and "Traceback" not in cap.err, (opts, cap.err)
-        assert opts[1] in cap.err or opts[1].lstrip("-") in cap.err, cap.err
-        assert not out.exists()
+        assert opts[1] in cap.err or opts[1].lstrip("-") in cap.err, (opts, cap.err)
+        assert not out.exists() and not (root / "runs").exists()
         COUNTS["broken_command_lines"] += 1
 
 
@@ -176,17 +182,4 @@ def generated_command_line(draw: st.DrawFn) -> list[str]:
 def test_generated_broken_command_lines(capsys: pytest.CaptureFixture[str], opts: list[str]) -> None:
     """Every option of every command with a generated out-of-range or nonsense value: exit 2,
     one line naming the option, nothing written."""
-    with tempfile.TemporaryDirectory() as d:
-        root = Path(d)
-        sc = write_planar3r_scenario(root, duration=0.3)
-        out = root / "out"
-        capsys.readouterr()
-        try:
-            code = main([opts[0], str(sc), *opts[1:], "--out", str(out)])
-        except SystemExit as exc:  # argparse usage errors
-            code = int(exc.code or 0)
-        cap = capsys.readouterr()
-        assert code == 2 and cap.err.count("\n") == 1 and "Traceback" not in cap.err, (opts, cap.err)
-        assert opts[1] in cap.err or opts[1].lstrip("-") in cap.err, (opts, cap.err)
-        assert not out.exists() and not (root / "runs").exists()
-        COUNTS["broken_command_lines"] += 1
+    _assert_one_line_refusal(capsys, opts)

@@ -23,7 +23,7 @@ from pathlib import Path
 
 from ftcontrol.errors import InputError
 
-__all__ = ["MARKER", "OUTPUT_NAMES", "default_out_dir", "latest_dir", "mark", "prepare_out_dir", "safe_label"]
+__all__ = ["LOCK_NAME", "MARKER", "OUTPUT_NAMES", "default_out_dir", "latest_dir", "mark", "prepare_out_dir", "safe_label"]
 
 MARKER = ".ftcontrol-output"
 """Empty file marking a folder written by ftcontrol (``--force`` clears only such folders)."""
@@ -130,9 +130,14 @@ def _ours(folder: Path) -> bool:
     return True
 
 
+LOCK_NAME = ".lock"
+"""The lock file a campaign holds in its output folder (see
+:class:`ftcontrol.experiments.campaign.provenance.FolderLock`)."""
+
+
 def _locked(folder: Path) -> bool:
     """Whether another process holds ``folder/.lock`` (a campaign running there)."""
-    path = folder / ".lock"
+    path = folder / LOCK_NAME
     if not path.is_file():
         return False
     import fcntl

@@ -19,11 +19,9 @@ from pathlib import Path
 from typing import IO, Any
 
 from ftcontrol.errors import InputError
+from ftcontrol.io.outdir import LOCK_NAME
 
 __all__ = ["LOCK_NAME", "FolderLock", "model_digest", "model_files"]
-
-LOCK_NAME = ".lock"
-"""Lock file of a campaign folder."""
 
 _ASSET_TAGS = {"mesh": "meshdir", "texture": "texturedir", "hfield": "meshdir", "skin": "meshdir"}
 
@@ -102,22 +100,6 @@ class FolderLock:
         self.fh.truncate()
         self.fh.write(f"{os.getpid()}\n")
         self.fh.flush()
-
-    @staticmethod
-    def held(folder: Path) -> bool:
-        """Whether another process holds the lock of ``folder``."""
-        import fcntl
-
-        path = Path(folder) / LOCK_NAME
-        if not path.exists():
-            return False
-        with open(path, "a+", encoding="utf-8") as fh:
-            try:
-                fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except OSError:
-                return True
-            fcntl.flock(fh.fileno(), fcntl.LOCK_UN)
-        return False
 
     def close(self) -> None:
         """Release the lock (the lock file stays: removing it would race with a waiter)."""

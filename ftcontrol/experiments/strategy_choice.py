@@ -8,9 +8,9 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 from ftcontrol.control.strategies import check_strategy, get_strategy, strategy_names
-from ftcontrol.core.kinematics import ArmKinematics, load_model
-from ftcontrol.errors import InputError, ScenarioError
+from ftcontrol.errors import InputError
 from ftcontrol.sim.scenario import Scenario
+from ftcontrol.sim.physics import scenario_kinematics
 
 __all__ = ["parse_strategies", "resolve_strategies", "scenario_redundancy", "select_strategies"]
 
@@ -42,14 +42,7 @@ def scenario_redundancy(sc: Scenario) -> int:
         ScenarioError: the model file does not exist.
         InputError: bad model, site, task or joints (as :func:`build_simulation` reports them).
     """
-    mpath = sc.model_path
-    if not mpath.is_file():
-        raise ScenarioError(f"model file {mpath} does not exist", source=sc.source, field="[model].path")
-    model = load_model(mpath)
-    try:
-        kin = ArmKinematics(model, sc.model.site, sc.model.task, sc.model.scale, sc.model.joints)
-    except InputError as exc:
-        raise type(exc)(exc.detail, source=sc.source, field=f"[model].{exc.field or 'path'}") from None
+    _, kin = scenario_kinematics(sc)
     return kin.n - kin.m
 
 

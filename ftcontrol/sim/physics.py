@@ -12,10 +12,12 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from ftcontrol.core.kinematics import ArmKinematics
-from ftcontrol.errors import ModelError, ScenarioError
+from ftcontrol.core.kinematics import ArmKinematics, load_model
+from ftcontrol.errors import InputError, ModelError, ScenarioError
+from ftcontrol.sim.scenario import Scenario
 
 __all__ = [
+    "scenario_kinematics",
     "DEFAULT_VELOCITY_LIMIT",
     "LOCK_SOLREF_FACTOR",
     "MAX_REFERENCE_LEAD",
@@ -150,3 +152,37 @@ def engage_brake(model: mujoco.MjModel, data: mujoco.MjData, brake: int, qpos_ad
     data.eq_active[brake] = 1
     data.qvel[dof] = 0.0
     return angle
+
+
+def scenario_kinematics(sc: Scenario) -> tuple[mujoco.MjModel, ArmKinematics]:
+    """The scenario's model as written (no brakes) and its arm's kinematics; errors name the
+    scenario file and the ``[model]`` field.
+
+    Raises:
+        ScenarioError: the model file does not exist (with how to get a Menagerie model).
+        InputError: bad model, site, task or joints.
+    """
+    mpath = sc.model_path
+    if not mpath.is_file():
+        hint = ""
+        if "menagerie" in str(mpath).lower():  # a third-party model that is not shipped: say how to get it
+            hint = ("; get MuJoCo Menagerie with `git clone https://github.com/google-deepmind/mujoco_menagerie` "
+                    "and point [model].path at its kuka_iiwa_14/scene.xml (relative to the scenario file)")
+        raise ScenarioError(f"model file {mpath} does not exist{hint}", source=sc.source, field="[model].path")
+    base_model = load_model(mpath)
+    try:
+        return base_model, ArmKinematics(base_model, sc.model.site, sc.model.task, sc.model.scale, sc.model.joints)
+    except InputError as exc:
+        raise type(exc)(exc.detail, source=sc.source, field=f"[model].{exc.field or 'path'}") from None
+
+
+def _load_arm(sc: Scenario) -> tuple[mujoco.MjModel, ArmKinematics, NDArray[np.int64]]:
+    """The model compiled with one brake per arm joint, the arm's kinematics and the brake ids."""
+    mpath = sc.model_path
+    base_model, kin0 = scenario_kinematics(sc)
+    model = _compile_with_brakes(mpath, kin0.joint_names, float(base_model.opt.timestep))
+    kin = ArmKinematics(model, sc.model.site, sc.model.task, sc.model.scale, list(kin0.joint_names))
+    brake_ids = np.asarray(
+        [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_EQUALITY, f"ftcontrol_brake_{nm}") for nm in kin.joint_names]
+    )
+    return model, kin, brake_ids

@@ -49,15 +49,15 @@ from ftcontrol.control.config import ControllerConfig
 from ftcontrol.control.limits import ArtificialLimit
 from ftcontrol.control.controller import ControlOutput
 from ftcontrol.control.strategies import check_strategy
-from ftcontrol.core.kinematics import ArmKinematics, load_model
-from ftcontrol.errors import InputError, ScenarioError
+from ftcontrol.core.kinematics import ArmKinematics
+from ftcontrol.errors import ScenarioError
 from ftcontrol.sim.physics import (
     LOCK_SOLREF_FACTOR,
     MAX_REFERENCE_LEAD,
     FailureSpec,
     _Actuation,
     _actuators_for,
-    _compile_with_brakes,
+    _load_arm,
     _velocity_limits,
     engage_brake,
     release_actuator,
@@ -315,28 +315,6 @@ class Simulation:
 # --------------------------------------------------------------------------------------
 # Building a simulation
 # --------------------------------------------------------------------------------------
-
-
-def _load_arm(sc: Scenario) -> tuple[mujoco.MjModel, ArmKinematics, NDArray[np.int64]]:
-    """The model compiled with one brake per arm joint, the arm's kinematics and the brake ids."""
-    mpath = sc.model_path
-    if not mpath.is_file():
-        hint = ""
-        if "menagerie" in str(mpath).lower():  # a third-party model that is not shipped: say how to get it
-            hint = ("; get MuJoCo Menagerie with `git clone https://github.com/google-deepmind/mujoco_menagerie` "
-                    "and point [model].path at its kuka_iiwa_14/scene.xml (relative to the scenario file)")
-        raise ScenarioError(f"model file {mpath} does not exist{hint}", source=sc.source, field="[model].path")
-    base_model = load_model(mpath)
-    try:
-        kin0 = ArmKinematics(base_model, sc.model.site, sc.model.task, sc.model.scale, sc.model.joints)
-    except InputError as exc:
-        raise type(exc)(exc.detail, source=sc.source, field=f"[model].{exc.field or 'path'}") from None
-    model = _compile_with_brakes(mpath, kin0.joint_names, float(base_model.opt.timestep))
-    kin = ArmKinematics(model, sc.model.site, sc.model.task, sc.model.scale, list(kin0.joint_names))
-    brake_ids = np.asarray(
-        [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_EQUALITY, f"ftcontrol_brake_{nm}") for nm in kin.joint_names]
-    )
-    return model, kin, brake_ids
 
 
 def _check_config(sc: Scenario, config: ControllerConfig, kin: ArmKinematics) -> None:

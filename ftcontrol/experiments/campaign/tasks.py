@@ -30,10 +30,11 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from ftcontrol.core.kinematics import ArmKinematics, load_model
+from ftcontrol.core.kinematics import ArmKinematics
 from ftcontrol.errors import InputError
 from ftcontrol.sim.path_specs import make_path
 from ftcontrol.sim.scenario import Scenario
+from ftcontrol.sim.physics import scenario_kinematics
 from ftcontrol.sim.start_search import project_to_pose
 
 __all__ = ["TaskVariant", "apply_variant", "draw_task_variants"]
@@ -136,7 +137,7 @@ def draw_task_variants(sc: Scenario, n: int, seed: int, *, checks: int = 24) -> 
     base = sc.path.model_dump()
     if base["type"] not in SUPPORTED:
         raise InputError(f"--tasks supports the path types {', '.join(SUPPORTED)}, not {base['type']!r}", field="--tasks")
-    kin = ArmKinematics(load_model(sc.model_path), sc.model.site, sc.model.task, sc.model.scale, sc.model.joints)
+    _, kin = scenario_kinematics(sc)
     planar = 2 not in kin.task.rows
     lo = np.where(np.isfinite(kin.range[:, 0]), kin.range[:, 0], -math.pi) + _MARGIN
     hi = np.where(np.isfinite(kin.range[:, 1]), kin.range[:, 1], math.pi) - _MARGIN

@@ -119,6 +119,37 @@ def _desired(pos, tp, tv, e_o, tw, kp, ko, rows, scale, v):  # type: ignore[no-u
     return math.sqrt(ep2)
 
 
+@njit(cache=True, nogil=True)
+def _solution(x, n, J, v, r, prot, tol):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
+    """``(qdot, ok, min_{i in prot} r_i)`` from DAQP's ``x``: ``qdot = x[:n]``; ``ok`` when it is
+    finite and tracks the task, ``||J qdot - v|| <= tol (1 + ||v||)``; the minimum is NaN when
+    some ``r_i`` is (as numpy's ``min``) and ``inf`` for an empty ``prot``."""
+    xq = np.empty(n)
+    ok = True
+    for c in range(n):
+        xq[c] = x[c]
+        if not math.isfinite(x[c]):
+            ok = False
+    rr = 0.0
+    vv = 0.0
+    for a in range(J.shape[0]):
+        acc = 0.0
+        for c in range(n):
+            acc += J[a, c] * xq[c]
+        e = acc - v[a]
+        rr += e * e
+        vv += v[a] * v[a]
+    if not math.sqrt(rr) <= tol * (1.0 + math.sqrt(vv)):
+        ok = False
+    mn = np.inf
+    for j in range(prot.shape[0]):
+        ri = r[prot[j]]
+        if math.isnan(ri):
+            return xq, ok, ri
+        mn = min(mn, ri)
+    return xq, ok, mn
+
+
 class FusedStep:
     """The fused step of one controller (see the module docstring).
 
@@ -141,7 +172,7 @@ class FusedStep:
         self._quat = np.empty(4)
         self._qinv = np.empty(4)
         self._dq = np.empty(4)
-        self._eo = np.empty(3)
+        self._eo = np.zeros(3)  # stays 0 for a position task (its rows never read it)
         self._v = np.empty(kin.m)
         self._has_ori = kin.task.has_orientation
         self.set_working()
@@ -176,6 +207,7 @@ class FusedStep:
         epi = self.epigraph and n > m and ctrl._protect_any
         self._need_dr = epi
         self._prot = np.flatnonzero(ctrl._protect) if epi else np.zeros(0, dtype=np.int64)
+        self._min_idx = np.flatnonzero(ctrl._protect) if ctrl._protect_any else np.zeros(0, dtype=np.int64)
         self._a = ctrl._weights_w.copy() if isinstance(ctrl.strategy, WeightedMin) else np.ones(n)
         nr = self._prot.size
         nv = n + 1 if nr else n
@@ -201,7 +233,7 @@ class FusedStep:
         if self.floor is not None and floor_near(data.geom_xpos, *self._floor_args):
             return None
         sid = kin.site_id
-        e_o = self._orientation_error(data, target_quat)
+        e_o = self._orientation_error(data, target_quat) if self._has_ori else self._eo
         v = self._v
         pos_err = _desired(data.site_xpos[sid], target_pos, target_vel, e_o, target_angvel, cfg.position_gain, cfg.orientation_gain, kin._rows, kin._row_scale, v)
         jac = self._jac
@@ -216,16 +248,17 @@ class FusedStep:
             x, _, exitflag, _ = daqp.solve(self._Hq, self._f, self._A, self._bu, self._bl, self._sense, primal_start=None)
         except Exception:  # solver-side failure: the general step decides
             return None
-        n = J.shape[1]
         if exitflag <= 0 or x is None:
             return None
-        xq = np.array(x[:n], dtype=np.float64)
-        res = J @ xq - v
-        if not np.all(np.isfinite(xq)) or math.sqrt(res @ res) > 1e-6 * (1.0 + math.sqrt(v @ v)):
+        xq, ok, min_r = _solution(x, J.shape[1], J, v, r, self._min_idx, 1e-6)
+        if not ok:
             return None
-        return self._output(xq, s, Vt, p, w, r, pos_err)
+        return self._output(xq, s, Vt, p, w, r, pos_err, min_r)
 
-    def _output(self, xq: FloatArray, s: FloatArray, Vt: FloatArray, p: int, w: float, r: FloatArray, pos_err: float) -> ControlOutput:
+    def _output(self, xq: FloatArray, s: FloatArray, Vt: FloatArray, p: int, w: float, r: FloatArray, pos_err: float,
+                min_r: float) -> ControlOutput:
+        """The step's :class:`ControlOutput`; ``min_r`` is ``min r_i`` over the protected
+        working joints (0 without redundancy or protected joints)."""
         ctrl = self.ctrl
         n_all = ctrl.kinematics.n
         ft = FaultTolerance(s, p, w, Vt[p:].T.copy(), r, r * w)
@@ -236,10 +269,8 @@ class FusedStep:
             qdot[ctrl._idx] = xq
             r_all = np.full(n_all, np.nan)
             r_all[ctrl._idx] = r
-        if ft.redundancy == 0 or not ctrl._protect_any:
+        if p == xq.shape[0] or not ctrl._protect_any:
             min_r = 0.0
-        else:
-            min_r = float(r.min()) if ctrl._protect_all else float(r[ctrl._protect].min())
         e = self._eo
         ori = math.sqrt(e @ e) if self._has_ori else float("nan")
-        return self._out_cls(qdot, False, ft, r_all, pos_err, ori, min_r)  # type: ignore[no-any-return]
+        return self._out_cls(qdot, False, ft, r_all, pos_err, ori, float(min_r))  # type: ignore[no-any-return]

@@ -49,6 +49,7 @@ from ftcontrol.control.config import ControllerConfig
 from ftcontrol.control.limits import ArtificialLimit
 from ftcontrol.control.controller import ControlOutput
 from ftcontrol.control.strategies import check_strategy
+from ftcontrol.core import fast
 from ftcontrol.core.kinematics import ArmKinematics
 from ftcontrol.errors import ScenarioError
 from ftcontrol.sim.physics import (
@@ -64,7 +65,9 @@ from ftcontrol.sim.physics import (
 )
 from ftcontrol.sim.ft_cache import cached_certificate
 from ftcontrol.sim.ft_limits import FTCertificate
+from ftcontrol.sim.path_cache import PathMemo, memo_path
 from ftcontrol.sim.scenario import Scenario
+from ftcontrol.sim.servo import ServoBuffers, servo_substep, servo_substep_reference
 from ftcontrol.sim.estimate import RunEstimate, check_estimate, estimate_run
 from ftcontrol.sim.start import optimize_start, resolve_initial_q
 from ftcontrol.sim.start_search import global_optimize_start
@@ -95,6 +98,9 @@ class _RunState:
     last_w: float = float("nan")
     qdot_prev: FloatArray = field(default_factory=lambda: np.zeros(0))
     powered: FloatArray = field(default_factory=lambda: np.zeros(0))  # 0 for free-swinging joints
+    servo: ServoBuffers | None = None  # views on MjData for the servo substeps
+    qacc: FloatArray = field(default_factory=lambda: np.zeros(0))  # (nv,) ramp acceleration
+    tau: FloatArray = field(default_factory=lambda: np.zeros(0))  # (nv,) M qacc
 
 
 @dataclass
@@ -112,6 +118,8 @@ class Simulation:
         substeps: physics steps per control step.
         certificate: with ``ft-limits``, the artificial joint limits certified before the
             path starts (:func:`ftcontrol.sim.ft_limits.certify_limits`).
+        path_memo: ``path``'s per-process memo of samples (:mod:`ftcontrol.sim.path_cache`),
+            or None to sample ``path`` itself.
     """
 
     scenario: Scenario
@@ -126,9 +134,12 @@ class Simulation:
     actuation: _Actuation
     brake_ids: NDArray[np.int64]
     certificate: FTCertificate | None = None
+    path_memo: PathMemo | None = None
     record: RunTrace = field(init=False)
     complete: bool = field(default=False, init=False)
     wall_time: float = field(default=0.0, init=False)
+    servo_kernel: bool = field(default=fast.AVAILABLE, init=False)
+    """Run the servo substeps with the compiled kernel (False: the numpy reference)."""
 
     @property
     def control_dt(self) -> float:
@@ -171,6 +182,10 @@ class Simulation:
             np.zeros(n, dtype=bool),
             last_r=np.full(n, np.nan),
             powered=np.ones(n),
+            servo=ServoBuffers.of(self.data, self.kinematics.qpos_ids, self.kinematics.dof_ids, self.kinematics.range,
+                                  self.actuation.kind, self.actuation.act_ids, self.actuation.ff),
+            qacc=np.zeros(self.model.nv),
+            tau=np.zeros(self.model.nv),
         )
         t0 = time.perf_counter()
         try:
@@ -182,6 +197,7 @@ class Simulation:
                 if progress is not None:
                     progress(float(self.data.time))
                 if on_chunk is not None and k + 1 - sent >= chunk and k + 1 < n_ctrl:
+                    self._derive_rows(rec, sent, k + 1)
                     on_chunk(rec, sent, k + 1, sorted(st.events.values(), key=lambda e: e.time))
                     sent = k + 1
             self.complete = True
@@ -189,6 +205,7 @@ class Simulation:
             self.complete = False
         finally:
             self.wall_time = time.perf_counter() - t0
+            self._derive_rows(rec, sent, rec.size)
             rec.failures = sorted(st.events.values(), key=lambda e: e.time)
         return rec
 
@@ -218,7 +235,7 @@ class Simulation:
         m, d = self.model, self.data
         mujoco.mj_kinematics(m, d)
         mujoco.mj_comPos(m, d)
-        tgt = self.path.sample(t)
+        tgt = self.path.sample(t) if self.path_memo is None else self.path_memo.sample(t)
         out = self.controller.step(d, tgt.position, tgt.quat, tgt.velocity, tgt.angular_velocity)
         self._record(rec, k, t, tgt, out, st.locked)
         st.last_r, st.last_w = out.r, out.measures.w
@@ -227,69 +244,55 @@ class Simulation:
     def _record(
         self, rec: RunTrace, k: int, t: float, tgt: PathSample, out: ControlOutput, locked: NDArray[np.bool_]
     ) -> None:
+        """Row ``k`` of the trace; the columns derived from others (``w_reduced``,
+        ``at_limit``) are filled in bulk by :meth:`_derive_rows`."""
         kin, d = self.kinematics, self.data
-        lo, hi = kin.range[:, 0], kin.range[:, 1]
-        q = d.qpos[kin.qpos_ids]
-        quat = np.empty(4)
         rec.t[k] = t
-        rec.q[k] = q
+        rec.q[k] = d.qpos[kin.qpos_ids]
         rec.qdot_cmd[k] = out.qdot
         rec.ee_pos[k] = d.site_xpos[kin.site_id]
-        mujoco.mju_mat2Quat(quat, d.site_xmat[kin.site_id])
-        rec.ee_quat[k] = quat
+        mujoco.mju_mat2Quat(rec.ee_quat[k], d.site_xmat[kin.site_id])
         rec.target_pos[k] = tgt.position
         rec.target_quat[k] = tgt.quat
         rec.pos_err[k] = out.pos_err
         rec.ori_err[k] = out.ori_err
         rec.r[k] = out.r
         rec.w[k] = out.measures.w
-        rec.w_reduced[k] = out.r * out.measures.w
         rec.min_r[k] = out.min_r
         rec.working[k] = self.controller.working
         rec.locked[k] = locked
         rec.slack[k] = out.slack
-        rec.at_limit[k] = bool(np.any((q - lo < 1e-3) | (hi - q < 1e-3)))
         rec.size = k + 1
+
+    def _derive_rows(self, rec: RunTrace, start: int, stop: int) -> None:
+        """Rows ``[start, stop)`` of the derived columns: ``w_reduced = r w`` and ``at_limit``
+        (some joint within 1e-3 rad of a position limit)."""
+        lo, hi = self.kinematics.range[:, 0], self.kinematics.range[:, 1]
+        q = rec.q[start:stop]
+        rec.w_reduced[start:stop] = rec.r[start:stop] * rec.w[start:stop, None]
+        rec.at_limit[start:stop] = np.any((q - lo < 1e-3) | (hi - q < 1e-3), axis=1)
 
     def _physics_steps(self, st: _RunState, qdot: FloatArray) -> None:
         """The physics steps of one control period: ramp the velocity reference from the last
         command to ``qdot`` and integrate it into the position reference, drive the actuators,
         feed the ramp's inertial torque forward (``M a``, at the period's start) and compensate
-        gravity, engage due brakes, step."""
-        m, d, kin, act = self.model, self.data, self.kinematics, self.actuation
+        gravity (:mod:`ftcontrol.sim.servo`), engage due brakes, step."""
+        m, d, act = self.model, self.data, self.actuation
         h = float(m.opt.timestep)
-        dofs, qpos_ids = kin.dof_ids, kin.qpos_ids
-        lo, hi = kin.range[:, 0], kin.range[:, 1]
-        pos_act, pos_j = act.split(0)
-        vel_act, vel_j = act.split(1)
-        mot_act, mot_j = act.split(2)
-        q_ref = st.q_ref
+        dofs = self.kinematics.dof_ids
         prev = st.qdot_prev if st.qdot_prev.size else np.zeros_like(qdot)
         accel = (qdot - prev) / (self.substeps * h)
-        qacc = np.zeros(m.nv)
+        qacc, tau = st.qacc, st.tau
         qacc[dofs] = accel
-        tau = np.zeros(m.nv)
         mujoco.mj_mulM(m, d, tau, qacc)
         tau_arm = tau[dofs]
+        substep = servo_substep if self.servo_kernel else servo_substep_reference
+        buf, q_ref, powered, kp, kd = st.servo, st.q_ref, st.powered, act.kp, act.kd
+        assert buf is not None
         for s in range(self.substeps):
-            v_mid = prev + accel * ((s + 0.5) * h)  # exact integral of the ramp over the substep
-            v_end = prev + accel * ((s + 1) * h)
-            q_ref += v_mid * h
-            qm = d.qpos[qpos_ids]
-            np.minimum(q_ref, qm + MAX_REFERENCE_LEAD, out=q_ref)
-            np.maximum(q_ref, qm - MAX_REFERENCE_LEAD, out=q_ref)
-            np.minimum(q_ref, hi, out=q_ref)
-            np.maximum(q_ref, lo, out=q_ref)
-            if pos_act.size:
-                d.ctrl[pos_act] = q_ref[pos_j] + act.ff[pos_j] * v_end[pos_j]
-            if vel_act.size:
-                d.ctrl[vel_act] = v_end[vel_j]
-            if mot_act.size:
-                d.ctrl[mot_act] = act.kp * (q_ref[mot_j] - d.qpos[qpos_ids[mot_j]]) + act.kd * (
-                    v_end[mot_j] - d.qvel[dofs[mot_j]]
-                )
-            d.qfrc_applied[dofs] = (d.qfrc_bias[dofs] + tau_arm) * st.powered  # a free joint: no compensation
-            self._engage_brakes(st)
+            substep(buf, s, h, prev, accel, q_ref, MAX_REFERENCE_LEAD, kp, kd, tau_arm, powered)
+            if st.pending_lock and st.pending_lock[0].time <= float(d.time) + 1e-9:
+                self._engage_brakes(st)
             mujoco.mj_step(m, d)
         st.qdot_prev = qdot.copy()
 
@@ -365,14 +368,14 @@ def _start_data(model: mujoco.MjModel, kin: ArmKinematics, q0: FloatArray) -> mu
     return d
 
 
-def _start_path(sc: Scenario, kin: ArmKinematics, d: mujoco.MjData) -> TargetPath:
-    """The target path from the end effector's start pose, checked to be within reach."""
+def _start_path(sc: Scenario, kin: ArmKinematics, d: mujoco.MjData) -> PathMemo:
+    """The target path from the end effector's start pose (memoised), checked to be within reach."""
     pos0, R0 = kin.site_pose(d)
     quat0 = np.empty(4)
     mujoco.mju_mat2Quat(quat0, R0.reshape(-1))
-    path = sc.path.build(pos0, quat0)
-    _check_reachable(sc, kin, d, path)
-    return path
+    memo = memo_path(sc.path, pos0, quat0)
+    _check_reachable(sc, kin, d, memo)
+    return memo
 
 
 def build_simulation(sc: Scenario, *, strategy: str | None = None) -> Simulation:
@@ -400,17 +403,17 @@ def build_simulation(sc: Scenario, *, strategy: str | None = None) -> Simulation
         else:
             q0 = global_optimize_start(kin, config, vlim, q0, init.optimize_time, starts=init.optimize_starts, seed=sc.seed).q
     d = _start_data(model, kin, q0)
-    path = _start_path(sc, kin, d)
+    memo = _start_path(sc, kin, d)
 
     substeps = max(1, int(round(1.0 / (config.rate * float(model.opt.timestep)))))
     check_estimate(sc, estimate_run(sc.end_time, substeps * float(model.opt.timestep), substeps, kin.n))
-    cert = cached_certificate(sc, kin, path, q0) if config.strategy == "ft-limits" else None
+    cert = cached_certificate(sc, kin, memo.path, q0) if config.strategy == "ft-limits" else None
     extra = [] if cert is None else [ArtificialLimit(kin, cert.ranges, vlim, config.limit_gain)]
     ctrl = FaultTolerantController(kin, config, vlim, extra_limits=extra)
-    return Simulation(sc, model, d, kin, ctrl, path, failures, q0, substeps, actuation, brake_ids, cert)
+    return Simulation(sc, model, d, kin, ctrl, memo.path, failures, q0, substeps, actuation, brake_ids, cert, memo)
 
 
-def _check_reachable(sc: Scenario, kin: ArmKinematics, d: mujoco.MjData, path: TargetPath) -> None:
+def _check_reachable(sc: Scenario, kin: ArmKinematics, d: mujoco.MjData, path: TargetPath | PathMemo) -> None:
     base = d.xanchor[kin.joint_ids[0]].copy()
     pts = path.positions(200)
     dist = np.linalg.norm(pts - base, axis=1)

@@ -1,0 +1,118 @@
+"""The low-level joint servo between two control steps (one physics substep at a time), as a
+compiled kernel and its plain numpy reference (tested equal, bit for bit).
+
+Substep ``s`` (``0 <= s < substeps``, timestep ``h``) of a control period whose commanded
+velocity ramps from ``prev`` to ``prev + accel substeps h`` (first-order hold):
+
+* ``v_mid = prev + accel (s + 1/2) h`` and ``v_end = prev + accel (s + 1) h`` (rad/s);
+* ``q_ref += v_mid h``, then clipped to ``q +- MAX_REFERENCE_LEAD`` (anti-windup) and to the
+  joint range ``[lo, hi]`` (rad);
+* the actuator input of joint ``i`` by kind: position servo ``ctrl = q_ref + ff v_end``,
+  velocity servo ``ctrl = v_end``, motor ``ctrl = kp (q_ref - q) + kd (v_end - qdot)``;
+* ``qfrc_applied = (qfrc_bias + tau_arm) powered`` on the arm's dofs (gravity and Coriolis
+  compensation plus the ramp's inertial torque; 0 for a free-swinging joint).
+
+See :mod:`ftcontrol.sim.simulation` for the model of the low-level controller.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from ftcontrol.core.fast import njit
+
+__all__ = ["ServoBuffers", "servo_substep", "servo_substep_reference"]
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+
+@dataclass(frozen=True)
+class ServoBuffers:
+    """Views on one ``MjData``'s arrays (fixed for its lifetime) and the arm's constant
+    index and gain arrays, gathered once per run so that a substep allocates nothing.
+
+    ``kind[i]``: 0 position servo, 1 velocity servo, 2 motor; ``act_ids[i]``: joint ``i``'s
+    actuator; ``ff[i]``: a position servo's ``kv / kp`` (s)."""
+
+    qpos: FloatArray
+    qvel: FloatArray
+    ctrl: FloatArray
+    qfrc_applied: FloatArray
+    qfrc_bias: FloatArray
+    qpos_ids: IntArray
+    dof_ids: IntArray
+    lo: FloatArray
+    hi: FloatArray
+    kind: IntArray
+    act_ids: IntArray
+    ff: FloatArray
+
+    @classmethod
+    def of(cls, data: mujoco.MjData, qpos_ids: IntArray, dof_ids: IntArray, joint_range: FloatArray,
+           kind: IntArray, act_ids: IntArray, ff: FloatArray) -> ServoBuffers:
+        """The buffers of ``data`` for the arm joints ``qpos_ids``/``dof_ids`` (``joint_range``
+        ``(n, 2)`` rad)."""
+        def i64(a: NDArray[np.integer]) -> IntArray:
+            return np.ascontiguousarray(a, dtype=np.int64)
+
+        return cls(data.qpos, data.qvel, data.ctrl, data.qfrc_applied, data.qfrc_bias, i64(qpos_ids), i64(dof_ids),
+                   np.ascontiguousarray(joint_range[:, 0], dtype=float), np.ascontiguousarray(joint_range[:, 1], dtype=float),
+                   i64(kind), i64(act_ids), np.ascontiguousarray(ff, dtype=float))
+
+
+@njit(cache=True, nogil=True)
+def _substep(s, h, prev, accel, q_ref, lead, kp, kd, tau_arm, powered,  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
+             qpos, qvel, ctrl, qfrc_applied, qfrc_bias, qpos_ids, dof_ids, lo, hi, kind, act_ids, ff):
+    fm = (s + 0.5) * h
+    fe = (s + 1) * h
+    for i in range(q_ref.shape[0]):
+        v_mid = prev[i] + accel[i] * fm
+        v_end = prev[i] + accel[i] * fe
+        x = q_ref[i] + v_mid * h
+        qm = qpos[qpos_ids[i]]
+        x = min(x, qm + lead)
+        x = max(x, qm - lead)
+        x = min(x, hi[i])
+        x = max(x, lo[i])
+        q_ref[i] = x
+        k = kind[i]
+        if k == 0:
+            ctrl[act_ids[i]] = x + ff[i] * v_end
+        elif k == 1:
+            ctrl[act_ids[i]] = v_end
+        else:
+            ctrl[act_ids[i]] = kp * (x - qm) + kd * (v_end - qvel[dof_ids[i]])
+        dof = dof_ids[i]
+        qfrc_applied[dof] = (qfrc_bias[dof] + tau_arm[i]) * powered[i]
+
+
+def servo_substep(b: ServoBuffers, s: int, h: float, prev: FloatArray, accel: FloatArray, q_ref: FloatArray,
+                  lead: float, kp: float, kd: float, tau_arm: FloatArray, powered: FloatArray) -> None:
+    """Substep ``s`` of the servo (module docstring), compiled: updates ``q_ref`` ``(n,)`` in
+    place and writes ``ctrl`` and ``qfrc_applied`` of ``b``'s data."""
+    _substep(s, h, prev, accel, q_ref, lead, kp, kd, tau_arm, powered, b.qpos, b.qvel, b.ctrl, b.qfrc_applied,
+             b.qfrc_bias, b.qpos_ids, b.dof_ids, b.lo, b.hi, b.kind, b.act_ids, b.ff)
+
+
+def servo_substep_reference(b: ServoBuffers, s: int, h: float, prev: FloatArray, accel: FloatArray, q_ref: FloatArray,
+                            lead: float, kp: float, kd: float, tau_arm: FloatArray, powered: FloatArray) -> None:
+    """:func:`servo_substep` in numpy (the reference the kernel is tested against)."""
+    qpos_ids, dofs = b.qpos_ids, b.dof_ids
+    v_mid = prev + accel * ((s + 0.5) * h)
+    v_end = prev + accel * ((s + 1) * h)
+    q_ref += v_mid * h
+    qm = b.qpos[qpos_ids]
+    np.minimum(q_ref, qm + lead, out=q_ref)
+    np.maximum(q_ref, qm - lead, out=q_ref)
+    np.minimum(q_ref, b.hi, out=q_ref)
+    np.maximum(q_ref, b.lo, out=q_ref)
+    pos, vel, mot = (np.flatnonzero(b.kind == k) for k in (0, 1, 2))
+    b.ctrl[b.act_ids[pos]] = q_ref[pos] + b.ff[pos] * v_end[pos]
+    b.ctrl[b.act_ids[vel]] = v_end[vel]
+    b.ctrl[b.act_ids[mot]] = kp * (q_ref[mot] - qm[mot]) + kd * (v_end[mot] - b.qvel[dofs[mot]])
+    b.qfrc_applied[dofs] = (b.qfrc_bias[dofs] + tau_arm) * powered

@@ -1,0 +1,152 @@
+"""The compiled servo substep equals its numpy reference bit for bit, alone (random states,
+every actuator kind, the anti-windup and range clips binding) and inside whole runs (a
+planar 3R driven by a position servo, a velocity servo and a motor, with a locked and a
+free-swinging failure). The path memo returns the path's own samples."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import PLANAR3R, SCENARIOS
+from ftcontrol.core import fast
+from ftcontrol.sim.path_cache import MAX_PATHS, memo_path
+from ftcontrol.sim.physics import MAX_REFERENCE_LEAD
+from ftcontrol.sim.scenario import load_scenario
+from ftcontrol.sim.servo import ServoBuffers, servo_substep, servo_substep_reference
+from ftcontrol.sim.simulation import build_simulation
+
+pytestmark = pytest.mark.skipif(not fast.AVAILABLE, reason="numba is not installed")
+
+TRACE_FIELDS = ("t q qdot_cmd ee_pos ee_quat target_pos target_quat pos_err ori_err r w w_reduced min_r "
+                "working locked slack at_limit").split()
+
+
+def _buffers(rng: np.random.Generator, n: int) -> ServoBuffers:
+    """Random arm of ``n`` joints inside a larger model (shuffled qpos/dof/actuator ids)."""
+    nq = n + 3
+    kind = rng.integers(0, 3, n)
+    lo = rng.uniform(-2.0, -0.5, n)
+    rng_range = np.stack([lo, lo + rng.uniform(0.2, 3.0, n)], axis=1)
+    return ServoBuffers(
+        qpos=rng.uniform(-2.5, 2.5, nq), qvel=rng.normal(size=nq), ctrl=rng.normal(size=n + 2),
+        qfrc_applied=rng.normal(size=nq), qfrc_bias=rng.normal(size=nq),
+        qpos_ids=rng.permutation(nq)[:n], dof_ids=rng.permutation(nq)[:n],
+        lo=rng_range[:, 0].copy(), hi=rng_range[:, 1].copy(), kind=kind, act_ids=rng.permutation(n + 2)[:n],
+        ff=np.where(kind == 0, rng.uniform(0.0, 0.05, n), 0.0),
+    )
+
+
+def _copy(b: ServoBuffers) -> ServoBuffers:
+    return ServoBuffers(**{k: np.array(getattr(b, k)) for k in b.__dataclass_fields__})
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_kernel_equals_reference_on_random_states(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(1, 9))
+    b = _buffers(rng, n)
+    prev, accel = rng.normal(scale=2.0, size=n), rng.normal(scale=50.0, size=n)
+    q_ref = b.qpos[b.qpos_ids] + rng.normal(scale=0.2, size=n)  # some beyond the lead, some beyond the range
+    tau, powered = rng.normal(size=n), rng.integers(0, 2, n).astype(float)
+    s, h, kp, kd = int(rng.integers(0, 10)), float(rng.uniform(1e-4, 5e-3)), 1000.0, 50.0
+    a, c = _copy(b), _copy(b)
+    qa, qc = q_ref.copy(), q_ref.copy()
+    servo_substep(a, s, h, prev, accel, qa, MAX_REFERENCE_LEAD, kp, kd, tau, powered)
+    servo_substep_reference(c, s, h, prev, accel, qc, MAX_REFERENCE_LEAD, kp, kd, tau, powered)
+    assert qa.tobytes() == qc.tobytes()
+    for name in ("ctrl", "qfrc_applied"):
+        assert getattr(a, name).tobytes() == getattr(c, name).tobytes(), name
+    # the clips hold: within the lead of the measured joint and inside the range
+    qm = b.qpos[b.qpos_ids]
+    assert np.all(qa <= np.maximum(qm + MAX_REFERENCE_LEAD, b.lo)) and np.all(qa >= b.lo) and np.all(qa <= b.hi)
+
+
+_MIXED_MODEL = PLANAR3R.read_text().replace(
+    '<position name="a2" joint="j2" kp="30000" kv="363.7" ctrllimited="true" ctrlrange="-2.9670597 2.9670597" '
+    'forcelimited="true" forcerange="-500 500"/>',
+    '<velocity name="a2" joint="j2" kv="3000" forcelimited="true" forcerange="-500 500"/>',
+).replace(
+    '<position name="a3" joint="j3" kp="20000" kv="140.1" ctrllimited="true" ctrlrange="-2.9670597 2.9670597" '
+    'forcelimited="true" forcerange="-250 250"/>',
+    '<motor name="a3" joint="j3" forcelimited="true" forcerange="-250 250"/>',
+).replace('ctrl="0 1.570796 -1.570796"', "")
+
+
+def _mixed_scenario(tmp_path: Path, mode: str) -> Path:
+    model = tmp_path / "mixed3r.xml"
+    model.write_text(_MIXED_MODEL)
+    sc = tmp_path / f"mixed_{mode}.toml"
+    sc.write_text(f"""
+name = "mixed"
+[model]
+path = "{model.as_posix()}"
+site = "ee"
+task = "planar-xy"
+[path]
+type = "line"
+duration = 1.0
+offset = [-0.1, 0.1, 0.0]
+settle = 0.2
+[initial]
+mode = "q"
+q = [0.0, 1.5, -1.0]
+[[failures]]
+joint = "j2"
+time = 0.503
+mode = "{mode}"
+detection_delay = 0.05
+""")
+    return sc
+
+
+def _trace_bytes(path: Path, kernel: bool) -> dict[str, bytes]:
+    sim = build_simulation(load_scenario(path))
+    sim.servo_kernel = kernel
+    rec = sim.run().trim()
+    return {f: getattr(rec, f).tobytes() for f in TRACE_FIELDS} | {"qpos": sim.data.qpos.tobytes()}
+
+
+def test_mixed_actuators_are_what_the_servo_sees(tmp_path: Path) -> None:
+    sim = build_simulation(load_scenario(_mixed_scenario(tmp_path, "locked")))
+    assert sim.actuation.kind.tolist() == [0, 1, 2]
+
+
+@pytest.mark.parametrize("mode", ["locked", "free"])
+def test_run_with_kernel_equals_run_with_reference(tmp_path: Path, mode: str) -> None:
+    p = _mixed_scenario(tmp_path, mode)
+    fast_run, ref_run = _trace_bytes(p, True), _trace_bytes(p, False)
+    assert fast_run == ref_run
+
+
+@pytest.mark.parametrize("name", ["campaign_iiwa.toml", "iiwa_pose_circle.toml", "panda_line_waypoints.toml"])
+def test_shipped_run_with_kernel_equals_reference(name: str) -> None:
+    assert _trace_bytes(SCENARIOS / name, True) == _trace_bytes(SCENARIOS / name, False)
+
+
+def test_path_memo_returns_the_paths_own_samples() -> None:
+    sc = load_scenario(SCENARIOS / "campaign_iiwa.toml")
+    p0, q0 = np.array([0.5, 0.1, 0.6]), np.array([0.0, 1.0, 0.0, 0.0])
+    memo = memo_path(sc.path, p0, q0)
+    plain = sc.path.build(p0, q0)
+    rng = np.random.default_rng(3)
+    for t in np.concatenate([rng.uniform(-1.0, 6.0, 50), [0.0, 4.0]]):
+        a, b = memo.sample(float(t)), plain.sample(float(t))
+        assert all(x.tobytes() == y.tobytes() for x, y in zip(a, b))
+        assert memo.sample(float(t)) is a  # computed once
+    assert memo.positions(50).tobytes() == plain.positions(50).tobytes()
+    assert memo_path(sc.path, p0.copy(), q0.copy()) is memo  # same spec and start pose: shared
+    assert memo_path(sc.path, p0 + 1e-12, q0) is not memo  # another start pose: another path
+    other = sc.with_overrides(path={**sc.path.model_dump(), "radius": 0.05}).path
+    assert memo_path(other, p0, q0) is not memo
+
+
+def test_path_memo_is_bounded() -> None:
+    sc = load_scenario(SCENARIOS / "campaign_iiwa.toml")
+    q0 = np.array([1.0, 0.0, 0.0, 0.0])
+    first = memo_path(sc.path, np.array([0.5, 0.0, 0.5]), q0)
+    for k in range(MAX_PATHS + 1):
+        memo_path(sc.path, np.array([0.5, 0.0, 0.5 + 1e-3 * (k + 1)]), q0)
+    assert memo_path(sc.path, np.array([0.5, 0.0, 0.5]), q0) is not first  # the oldest was dropped

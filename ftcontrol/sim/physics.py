@@ -4,6 +4,8 @@ actuators and its joint speed limits (see :mod:`ftcontrol.sim.simulation`)."""
 
 from __future__ import annotations
 
+import copy
+from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -176,12 +178,42 @@ def scenario_kinematics(sc: Scenario) -> tuple[mujoco.MjModel, ArmKinematics]:
         raise type(exc)(exc.detail, source=sc.source, field=f"[model].{exc.field or 'path'}") from None
 
 
+_ARMS: OrderedDict[tuple[object, ...], tuple[mujoco.MjModel, tuple[str, ...]]] = OrderedDict()
+"""Per-process cache: a model file's arm compiled with brakes, and its joint names."""
+
+MAX_ARMS = 8
+"""Compiled arms kept per process (least recently used dropped first)."""
+
+
+def _arm_key(sc: Scenario) -> tuple[object, ...] | None:
+    """What identifies a compiled arm: the model file (path, size, modification time) and
+    the ``[model]`` table; None when the file cannot be read (the uncached path says why)."""
+    try:
+        st = sc.model_path.stat()
+    except OSError:
+        return None
+    m = sc.model
+    return (str(sc.model_path.resolve()), st.st_size, st.st_mtime_ns, m.site, m.task, m.scale,
+            None if m.joints is None else tuple(m.joints))
+
+
 def _load_arm(sc: Scenario) -> tuple[mujoco.MjModel, ArmKinematics, NDArray[np.int64]]:
-    """The model compiled with one brake per arm joint, the arm's kinematics and the brake ids."""
-    mpath = sc.model_path
-    base_model, kin0 = scenario_kinematics(sc)
-    model = _compile_with_brakes(mpath, kin0.joint_names, float(base_model.opt.timestep))
-    kin = ArmKinematics(model, sc.model.site, sc.model.task, sc.model.scale, list(kin0.joint_names))
+    """The model compiled with one brake per arm joint (a private copy: the simulation
+    changes it), the arm's kinematics and the brake ids. The compiled model is cached per
+    process, so that the cells of a campaign do not parse and compile it again."""
+    key = _arm_key(sc)
+    hit = _ARMS.get(key) if key is not None else None
+    if hit is None:
+        base_model, kin0 = scenario_kinematics(sc)
+        hit = (_compile_with_brakes(sc.model_path, kin0.joint_names, float(base_model.opt.timestep)), tuple(kin0.joint_names))
+        if key is not None:
+            _ARMS[key] = hit
+            if len(_ARMS) > MAX_ARMS:
+                _ARMS.popitem(last=False)
+    elif key is not None:
+        _ARMS.move_to_end(key)
+    model = copy.copy(hit[0])
+    kin = ArmKinematics(model, sc.model.site, sc.model.task, sc.model.scale, list(hit[1]))
     brake_ids = np.asarray(
         [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_EQUALITY, f"ftcontrol_brake_{nm}") for nm in kin.joint_names]
     )

@@ -13,7 +13,7 @@ import pytest
 from conftest import PLANAR3R, SCENARIOS
 from ftcontrol.core import fast
 from ftcontrol.sim.path_cache import MAX_PATHS, memo_path
-from ftcontrol.sim.physics import MAX_REFERENCE_LEAD
+from ftcontrol.sim.physics import MAX_REFERENCE_LEAD, _compile_with_brakes
 from ftcontrol.sim.scenario import load_scenario
 from ftcontrol.sim.servo import ServoBuffers, servo_substep, servo_substep_reference
 from ftcontrol.sim.simulation import build_simulation
@@ -150,3 +150,22 @@ def test_path_memo_is_bounded() -> None:
     for k in range(MAX_PATHS + 1):
         memo_path(sc.path, np.array([0.5, 0.0, 0.5 + 1e-3 * (k + 1)]), q0)
     assert memo_path(sc.path, np.array([0.5, 0.0, 0.5]), q0) is not first  # the oldest was dropped
+
+
+def test_cached_arm_is_a_private_copy_and_follows_the_file(tmp_path: Path) -> None:
+    """Two simulations of one model file share its compilation but not its model: a brake
+    engaged (``eq_data``) or an actuator released in one is not in the next; an edited
+    file is compiled again."""
+    p = _mixed_scenario(tmp_path, "free")
+    a = build_simulation(load_scenario(p))
+    a.run()
+    assert a.model.actuator_gainprm[a.actuation.act_ids[1]].any() == False  # noqa: E712  released by the free failure
+    b = build_simulation(load_scenario(p))
+    assert b.model is not a.model and b.model.actuator_gainprm[b.actuation.act_ids[1], 0] != 0.0
+    fresh = _compile_with_brakes(tmp_path / "mixed3r.xml", b.kinematics.joint_names, float(b.model.opt.timestep))
+    assert not np.array_equal(a.model.eq_data, fresh.eq_data)  # a's brake engaged at the failure
+    assert np.array_equal(b.model.eq_data, fresh.eq_data) and not b.data.eq_active.any()
+    model = tmp_path / "mixed3r.xml"
+    model.write_text(model.read_text().replace('kv="3000"', 'kv="2000"'))
+    c = build_simulation(load_scenario(p))
+    assert c.model.actuator_gainprm[c.actuation.act_ids[1], 0] == 2000.0

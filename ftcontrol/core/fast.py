@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import os
 from functools import cached_property
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -40,9 +41,11 @@ try:
 except ImportError:  # pragma: no cover - exercised only without numba
     AVAILABLE = False
 
-    def njit(*args, **kwargs):  # type: ignore[no-untyped-def]
+    def _njit_stand_in(*args: Any, **kwargs: Any) -> Any:
         """Stand-in decorator: the plain Python function (never called on the fast path)."""
         return (lambda f: f) if not args or not callable(args[0]) else args[0]
+
+    njit = _njit_stand_in  # bound by assignment: a second ``def njit`` would redefine the import
 
 
 @njit(cache=True, fastmath=False, nogil=True)

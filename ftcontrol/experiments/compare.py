@@ -192,7 +192,7 @@ def compare_strategies(
     out_dir = Path(out_dir() if callable(out_dir) else out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     data = scenario.model_dump()
-    payloads = {
+    payloads: dict[str, _Payload] = {
         s: (data, scenario.source, s, str(out_dir / s), log, f"{scenario.display_name} [{s}]") for s in names
     }
     results = _run_all(payloads, workers, show)

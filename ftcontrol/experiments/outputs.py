@@ -90,7 +90,8 @@ def environment_error(exc: BaseException) -> str:
     """One line for an error of the environment (an OSError) or a too deeply nested input."""
     if isinstance(exc, RecursionError):
         return "input nested too deeply"
-    where = f": {exc.filename}" if getattr(exc, "filename", None) else ""
+    filename = getattr(exc, "filename", None)
+    where = f": {filename}" if filename else ""
     return f"{getattr(exc, 'strerror', None) or exc}{where}"
 
 

@@ -217,7 +217,7 @@ def _summary(
     post = ~pre
     ori = rec.ori_err[:k] if has_orientation else np.full(k, np.nan)
     pre_stats = tracking_stats(rec.pos_err[:k][pre], ori[pre])
-    post_stats = tracking_stats(rec.pos_err[:k][post], ori[post]) if fails else {
+    post_stats: dict[str, float | None] = tracking_stats(rec.pos_err[:k][post], ori[post]) if fails else {
         "rms_position": None, "max_position": None, "rms_orientation": None, "max_orientation": None
     }
     judge = post_stats if fails else pre_stats

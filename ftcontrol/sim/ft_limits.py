@@ -319,10 +319,10 @@ def _viable(
     for start, tail in branches:
         if start <= k and float(np.max(np.abs(tail[k - start] - sol))) < 1e-3:
             return True
-    tail = ik.follow(sol, free, targets[k + 1 :], max_jump)
-    if tail is None:
+    rest = ik.follow(sol, free, targets[k + 1 :], max_jump)
+    if rest is None:
         return False
-    branches.append((k, np.vstack([sol, tail])))
+    branches.append((k, np.vstack([sol, rest])))
     return True
 
 

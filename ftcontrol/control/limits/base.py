@@ -30,7 +30,9 @@ class WorkingJoints(NamedTuple):
         dof_ids: ``(n_w,)`` their addresses in ``MjData.qvel`` (columns of MuJoCo Jacobians).
     """
 
-    index: IntArray
+    # ``index`` is public API (read by the limits and the controller), so it keeps its name
+    # although it shadows ``tuple.index``; the method is not used on this tuple.
+    index: IntArray  # type: ignore[assignment]
     qpos_ids: IntArray
     dof_ids: IntArray
 
@@ -74,6 +76,7 @@ def combine_constraints(
     else:
         lb, ub = np.full(n, -np.inf), np.full(n, np.inf)
         for c in boxes:
+            assert c.lb is not None and c.ub is not None  # ensured by the filter above
             np.maximum(lb, c.lb, out=lb)
             np.minimum(ub, c.ub, out=ub)
     rows = [c for c in constraints if c.G is not None and c.h is not None and c.G.shape[0] > 0]

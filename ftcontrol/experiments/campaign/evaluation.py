@@ -94,7 +94,7 @@ def _strategy_entry(rows: Sequence[Row]) -> dict[str, Any]:
 
 
 def _pairs(by: dict[str, dict[str, Row]]) -> list[dict[str, Any]]:
-    out = []
+    out: list[dict[str, Any]] = []
     for a, b in itertools.combinations(sorted(by), 2):
         common = sorted(set(by[a]) & set(by[b]))
         a_only = sum(flag(by[a][k]["task_completed"]) and not flag(by[b][k]["task_completed"]) for k in common)

@@ -11,7 +11,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, TypedDict
 
 from ftcontrol.errors import InputError
 from ftcontrol.sim.scenario import Scenario, load_scenario
@@ -131,6 +131,15 @@ def parse_times(text: str, duration: float, end_time: float, *, field: str = "--
     return out
 
 
+class _TaskCoords(TypedDict):
+    """The task coordinates :func:`plan_cells` passes to every :meth:`Cell.make` of a row."""
+
+    task: int
+    start: str
+    tasks: int
+    task_seed: int
+
+
 def plan_cells(
     scenario: Scenario,
     strategies: Sequence[str],
@@ -171,7 +180,7 @@ def plan_cells(
         )
     cells: list[Cell] = []
     for task, start, k, s in itertools.product(range(tasks) if tasks else [-1], starts, range(seeds), strategies):
-        kw = {"task": task, "start": start, "tasks": tasks, "task_seed": base_seed}
+        kw: _TaskCoords = {"task": task, "start": start, "tasks": tasks, "task_seed": base_seed}
         cells.append(Cell.make(s, (), None, base_seed + k, **kw))
         for mode, js, t in itertools.product(modes, sets, times):
             cells.append(Cell.make(s, js, float(t), base_seed + k, **kw, mode=mode,

@@ -58,7 +58,9 @@ class TaskVariant(NamedTuple):
             direction components.
     """
 
-    index: int
+    # ``index`` is a public field of an exported type, so it keeps its name although it
+    # shadows ``tuple.index``; the method is not used on this tuple.
+    index: int  # type: ignore[assignment]
     q: tuple[float, ...]
     path: dict[str, Any]
     params: dict[str, float]

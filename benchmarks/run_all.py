@@ -20,8 +20,10 @@ single numbers vary, so run it more than once and compare):
   exponent ``b`` of ``t = a n^b``.
 * ``logging``: a default run's wall time with the Rerun recording on and off.
 * ``startup_s``: a fresh interpreter to the first control step of the default scenario.
-* ``campaign``: cells per second of the iiwa position campaign's cells with 1 and 2 local
-  worker processes (and a local Ray with ``--ray``), and whether the rows are bit-identical.
+* ``campaign``: cells per second of the iiwa position campaign's cells (170: min-norm and
+  relative-maximin, 7 joints, 12 failure times, plus the two failure-free cells) with 1 and 2
+  local worker processes (and a local Ray with ``--ray``), overall (worker start-up included)
+  and once the workers are running, and whether the rows are bit-identical.
 """
 
 from __future__ import annotations
@@ -61,14 +63,16 @@ def run(quick: bool, ray: bool) -> dict[str, Any]:
     res["logging_overhead"] = res["logging"]["overhead"]
     res["startup"] = suite_system.startup(2 if quick else 5)
     res["startup_s"] = res["startup"]["median_s"]
-    times = "1" if quick else "4"
+    times = "1" if quick else "12"
     res["campaign"] = {"local": suite_system.campaign((1, 2), times)}
     if ray:
         res["campaign"]["ray"] = suite_system.campaign((1, 2), times, backend="ray")
-    loc = res["campaign"]["local"]
-    res["campaign_cells_per_s_1"] = loc["1"]["cells_per_s"]
-    res["campaign_cells_per_s_2"] = loc["2"]["cells_per_s"]
-    res["campaign_speedup_2_workers"] = loc["2"]["cells_per_s"] / loc["1"]["cells_per_s"]
+    for backend, c in res["campaign"].items():
+        pre = "campaign_" if backend == "local" else f"campaign_{backend}_"
+        res[f"{pre}cells_per_s_1"] = c["1"]["cells_per_s"]
+        res[f"{pre}cells_per_s_2"] = c["2"]["cells_per_s"]
+        res[f"{pre}speedup_2_workers"] = c["2"]["cells_per_s"] / c["1"]["cells_per_s"]
+        res[f"{pre}steady_speedup_2_workers"] = c["2"]["steady_cells_per_s"] / c["1"]["steady_cells_per_s"]
     return res
 
 
@@ -94,7 +98,10 @@ def table(res: dict[str, Any]) -> str:
     L.append(f"start-up to first control step: {res['startup_s']:.2f} s (runs: {', '.join(f'{t:.2f}' for t in res['startup']['all_s'])})")
     for backend, c in res["campaign"].items():
         for w, r in c.items():
-            L.append(f"campaign [{backend}] workers={w}: {r['cells']} cells in {r['seconds']:.2f} s = {r['cells_per_s']:.2f} cells/s, rows identical: {r['rows_identical']}")
+            L.append(f"campaign [{backend}] workers={w}: {r['cells']} cells in {r['seconds']:.2f} s = {r['cells_per_s']:.2f} cells/s "
+                     f"(first row after {r['startup_s']:.2f} s; then {r['steady_cells_per_s']:.2f} cells/s), rows identical: {r['rows_identical']}")
+        L.append(f"campaign [{backend}] 2 workers vs 1: x{c['2']['cells_per_s'] / c['1']['cells_per_s']:.2f} overall, "
+                 f"x{c['2']['steady_cells_per_s'] / c['1']['steady_cells_per_s']:.2f} once running")
     return "\n".join(L)
 
 

@@ -67,8 +67,13 @@ def startup(repeats: int) -> dict[str, Any]:
 
 def campaign(workers: tuple[int, ...], times: str, backend: str = "local") -> dict[str, Any]:
     """Cells per second executing the iiwa position campaign's cells (min-norm and
-    relative-maximin, every joint, ``times`` failure times) with each worker count; the
-    rows must be identical for every worker count."""
+    relative-maximin, every joint, ``times`` failure times: ``2 x 7 x times + 2`` cells) with
+    each worker count; the rows must be identical for every worker count.
+
+    Per worker count: ``seconds`` from the call to the last row (worker start-up included:
+    spawning and importing, or starting Ray), ``cells_per_s`` over it, ``startup_s`` to the
+    first row, and ``steady_cells_per_s`` = ``(cells - 1) / (last row - first row)``, the rate
+    once the workers are running (what a long campaign sees)."""
     from ftcontrol.experiments.campaign import execute_local, resolve_campaign
     from ftcontrol.experiments.campaign.execution import execute_ray
 
@@ -79,18 +84,26 @@ def campaign(workers: tuple[int, ...], times: str, backend: str = "local") -> di
         for w in workers:
             plan = resolve_campaign(scenario, strategies="min-norm,relative-maximin", times=times, out_dir=Path(tmp) / f"w{w}", quiet=True)
             rows: list[dict[str, Any]] = []
+            stamps: list[float] = []
+
+            def on_row(row: dict[str, Any]) -> None:
+                rows.append(row)
+                stamps.append(time.perf_counter())
+
             t0 = time.perf_counter()
             if backend == "ray":
-                execute_ray(str(plan.scenario_path), list(plan.cells), w, None, rows.append)
+                execute_ray(str(plan.scenario_path), list(plan.cells), w, None, on_row)
             else:
-                execute_local(str(plan.scenario_path), list(plan.cells), w, rows.append)
+                execute_local(str(plan.scenario_path), list(plan.cells), w, on_row)
             dt = time.perf_counter() - t0
             if any(r.get("error") for r in rows):
                 raise RuntimeError(f"campaign cells failed: {[r['error'] for r in rows if r.get('error')][:1]}")
             key = sorted((_row_key(r) for r in rows), key=repr)
             if first_rows is None:
                 first_rows = key
-            out[str(w)] = {"cells": len(rows), "seconds": dt, "cells_per_s": len(rows) / dt, "rows_identical": key == first_rows}
+            steady = (len(rows) - 1) / (stamps[-1] - stamps[0]) if len(rows) > 1 and stamps[-1] > stamps[0] else float("nan")
+            out[str(w)] = {"cells": len(rows), "seconds": dt, "cells_per_s": len(rows) / dt, "startup_s": stamps[0] - t0,
+                           "steady_cells_per_s": steady, "rows_identical": key == first_rows}
     return out
 
 

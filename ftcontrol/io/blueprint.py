@@ -20,8 +20,10 @@ import rerun as rr
 import rerun.blueprint as rrb
 from numpy.typing import NDArray
 
-__all__ = ["MARK_ENTITY_PATHS", "PLOTS", "TIMELINE", "Framing", "frame_points", "make_blueprint", "send_failure_marks",
-           "time_column"]
+from ftcontrol.io.rerun_columns import TimeIndex, scalars, static_batches
+
+__all__ = ["MARK_ENTITY_PATHS", "PLOTS", "TIMELINE", "BlueprintSender", "Framing", "frame_points", "make_blueprint",
+           "send_failure_marks", "time_column"]
 
 TIMELINE = "sim_time"
 """Name of the (duration) timeline holding simulated time in seconds."""
@@ -124,12 +126,9 @@ def make_blueprint(*, has_orientation: bool = True, framing: Framing | None = No
         _series_view("q", "joint angles q (rad)", PLOTS["q"]),
         row_shares=[4, 2.4, 2.4, 4],
     )
-    eye = None
-    if framing is not None:
-        eye = rrb.EyeControls3D(position=framing.position, look_target=framing.look_target, eye_up=framing.eye_up)
     return rrb.Blueprint(
         rrb.Horizontal(
-            rrb.Spatial3DView(origin="/world", name="arm", eye_controls=eye),
+            rrb.Spatial3DView(origin="/world", name="arm", eye_controls=_eye(framing)),
             plots,
             column_shares=[3, 2],
         ),
@@ -138,6 +137,86 @@ def make_blueprint(*, has_orientation: bool = True, framing: Framing | None = No
         rrb.TimePanel(timeline=TIMELINE, state="collapsed"),
         collapse_panels=False,
     )
+
+
+def _eye(framing: Framing | None) -> rrb.EyeControls3D | None:
+    if framing is None:
+        return None
+    return rrb.EyeControls3D(position=framing.position, look_target=framing.look_target, eye_up=framing.eye_up)
+
+
+def _spatial3d_view(item: object) -> rrb.Spatial3DView | None:
+    """The (first) 3D view of a blueprint or container."""
+    if isinstance(item, rrb.Spatial3DView):
+        return item
+    for child in getattr(getattr(item, "root_container", item), "contents", None) or ():
+        found = _spatial3d_view(child)
+        if found is not None:
+            return found
+    return None
+
+
+class BlueprintSender:
+    """Sends a recording's blueprint (:func:`make_blueprint`), then re-frames its 3D camera.
+
+    :meth:`send` sends the whole blueprint; each :meth:`reframe` adds the new camera to the
+    same blueprint (an ``EyeControls3D`` at a later blueprint time) instead of sending a whole
+    new one, which costs far less to build and to close the recording with. That goes
+    through the SDK's blueprint stream (``rerun_bindings.new_blueprint``, the function
+    ``rr.send_blueprint`` is built on); if this SDK has none, every call sends a whole
+    blueprint with ``RecordingStream.send_blueprint``.
+    """
+
+    def __init__(self, rec: rr.RecordingStream, application_id: str, *, has_orientation: bool) -> None:
+        self.rec, self.application_id, self.has_orientation = rec, application_id, has_orientation
+        self._stream: rr.RecordingStream | None = None
+        self._view: rrb.Spatial3DView | None = None
+        self._time = 0
+        self.sent = False
+
+    def send(self, framing: Framing | None) -> None:
+        """The whole blueprint, its 3D camera on ``framing``."""
+        blueprint = make_blueprint(has_orientation=self.has_orientation, framing=framing)
+        view = _spatial3d_view(blueprint)
+        self.sent = True
+        try:
+            import rerun_bindings
+            from rerun.recording_stream import RecordingStream
+
+            stream = RecordingStream._from_native(rerun_bindings.new_blueprint(
+                application_id=self.application_id, make_default=False, make_thread_default=False, default_enabled=True))
+            stream.set_time("blueprint", sequence=0)
+            blueprint._log_to_stream(stream)
+            self._forward(stream)
+            self._stream, self._view, self._time = stream, view, 0
+        except (ImportError, AttributeError, TypeError):  # not this SDK's internals: the public call
+            self._stream = self._view = None
+            self.rec.send_blueprint(blueprint, make_active=True, make_default=True)
+
+    def reframe(self, framing: Framing | None) -> None:
+        """Point the 3D camera at ``framing`` (None: keep it), or :meth:`send` the blueprint
+        if it was not sent yet."""
+        if not self.sent:
+            self.send(framing)
+            return
+        if framing is None:
+            return
+        if self._stream is None or self._view is None:
+            self.send(framing)
+            return
+        self._time += 1
+        self._stream.set_time("blueprint", sequence=self._time)
+        self._stream.log(f"{self._view.blueprint_path()}/EyeControls3D", _eye(framing))
+        self._forward(self._stream)
+
+    def _forward(self, stream: rr.RecordingStream) -> None:
+        import rerun_bindings
+
+        rerun_bindings.send_blueprint(stream.memory_recording().storage, True, True, recording=self.rec.to_native())
+
+    def close(self) -> None:
+        """Drop the blueprint stream (after the last :meth:`reframe`)."""
+        self._stream = self._view = None
 
 
 def _span(values: Sequence[NDArray[np.float64]]) -> tuple[float, float]:
@@ -174,7 +253,7 @@ def send_failure_marks(
                 marks.append(("detected", float(t_det), _DETECT_COLOR))
             for what, tm, color in marks:
                 entity = f"marks/{plot}/{joint}_{what}"
-                rec.log(entity, rr.SeriesLines(names=f"{joint} {what}", colors=[color], widths=1.5,
-                                               aggregation_policy="minmax"), static=True)
-                rec.send_columns(entity, indexes=[time_column(np.array([tm, tm]))],
-                                 columns=rr.Scalars.columns(scalars=np.array([lo, hi])))
+                name = f"{joint} {what}"
+                rec.log(entity, static_batches(("mark", name, color), lambda: rr.SeriesLines(
+                    names=name, colors=[color], widths=1.5, aggregation_policy="minmax")), static=True)
+                rec.send_columns(entity, indexes=[TimeIndex(TIMELINE, [tm, tm])], columns=scalars([lo, hi]))

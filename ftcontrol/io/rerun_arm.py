@@ -1,5 +1,6 @@
-"""The arm in a run recording: its geometry, logged once with :mod:`rerun_loader_mjcf`,
-and every body's pose over time, replayed with ``mujoco.mj_kinematics``."""
+"""The arm in a run recording: its geometry, logged with :mod:`rerun_loader_mjcf` once per
+process and model (then re-sent as ready chunks, :mod:`ftcontrol.io.rerun_cache`), and
+every body's pose over time, replayed with ``mujoco.mj_kinematics``."""
 
 from __future__ import annotations
 
@@ -14,11 +15,12 @@ from numpy.typing import NDArray
 from rerun_loader_mjcf import MJCFLogger
 
 from ftcontrol.core.kinematics import ArmKinematics
-from ftcontrol.io.blueprint import TIMELINE, time_column
+from ftcontrol.io.blueprint import TIMELINE
+from ftcontrol.io.rerun_cache import ChunkCache, array_digest
 
 __all__ = [
-    "ARM_ROOT", "Replay", "arm_body_ids", "body_entities", "framing_points", "moving_bodies", "replay_kinematics",
-    "send_geometry", "send_label", "send_model_geometry",
+    "ARM_ROOT", "GEOMETRY_CACHE", "Replay", "arm_body_ids", "body_entities", "framing_points", "geometry_key",
+    "label_style", "moving_bodies", "replay_kinematics", "send_model_geometry",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -90,24 +92,30 @@ class Replay:
     xanchor: FloatArray  # (k, n, 3)
 
 
-def replay_kinematics(model: mujoco.MjModel, kinematics: ArmKinematics, q: FloatArray) -> Replay:
-    """Forward kinematics of every finite row of ``q`` (other coordinates at ``qpos0``)."""
+def replay_kinematics(model: mujoco.MjModel, kinematics: ArmKinematics, q: FloatArray,
+                      data: mujoco.MjData | None = None) -> Replay:
+    """Forward kinematics of every finite row of ``q`` (other coordinates at ``qpos0``), in
+    ``data`` (a scratch :class:`mujoco.MjData` of ``model``; a new one if None)."""
     rows = np.flatnonzero(np.all(np.isfinite(q), axis=1)).astype(np.int64)
-    k, nbody, n = rows.size, model.nbody, kinematics.n
+    k, nbody = rows.size, model.nbody
+    joint_ids = np.asarray(kinematics.joint_ids)
     xpos = np.empty((k, nbody, 3))
     xquat = np.empty((k, nbody, 4))
-    xanchor = np.empty((k, n, 3))
-    data = mujoco.MjData(model)
+    xanchor = np.empty((k, model.njnt, 3))
+    data = mujoco.MjData(model) if data is None else data
     data.qpos[:] = model.qpos0
-    qpos_ids = kinematics.qpos_ids
-    joint_ids = kinematics.joint_ids
+    ids = np.asarray(kinematics.qpos_ids)
+    contiguous = ids.size and np.array_equal(ids, np.arange(ids[0], ids[0] + ids.size))
+    qpos_ids: Any = slice(int(ids[0]), int(ids[0]) + ids.size) if contiguous else ids
+    qpos, d_xpos, d_xquat, d_xanchor = data.qpos, data.xpos, data.xquat, data.xanchor  # views, fetched once
+    kinematics_fn = mujoco.mj_kinematics
     for out, row in enumerate(rows):
-        data.qpos[qpos_ids] = q[row]
-        mujoco.mj_kinematics(model, data)
-        xpos[out] = data.xpos
-        xquat[out] = data.xquat
-        xanchor[out] = data.xanchor[joint_ids]
-    return Replay(rows, xpos, xquat[:, :, [1, 2, 3, 0]], xanchor)
+        qpos[qpos_ids] = q[row]
+        kinematics_fn(model, data)
+        xpos[out] = d_xpos
+        xquat[out] = d_xquat
+        xanchor[out] = d_xanchor
+    return Replay(rows, xpos, xquat[:, :, [1, 2, 3, 0]], xanchor[:, joint_ids])
 
 
 def arm_body_ids(model: mujoco.MjModel, kinematics: ArmKinematics) -> list[int]:
@@ -144,48 +152,49 @@ def _body_name(model: mujoco.MjModel, body_id: int) -> str:
     return name if name else f"body_{body_id}"
 
 
-def send_geometry(rec: rr.RecordingStream, model: mujoco.MjModel, replay: Replay, t: FloatArray, t0: float) -> None:
-    """The arm's geometry (static) and each body's pose over time (static if it does not move)."""
-    logger = _ArmGeometryLogger(model, entity_path_prefix=ARM_ROOT)
-    # The loader logs primitive geoms (capsules, spheres, cylinders) as temporal
-    # data at the current time: put them at the start of the run.
-    rec.set_time(TIMELINE, duration=min(t0, 0.0))
-    logger.log_model(recording=rec)
-    rec.reset_time()
-    body_times = t[replay.rows]
-    for b in range(model.nbody):
-        entity = logger.paths.body_path(_body_name(model, b))
-        pos, quat = replay.xpos[:, b], replay.xquat_xyzw[:, b]
-        if pos.shape[0] == 0:
-            continue
-        moves = not (np.allclose(pos, pos[0], atol=1e-12) and np.allclose(quat, quat[0], atol=1e-12))
-        if moves:
-            rec.send_columns(
-                entity,
-                indexes=[time_column(body_times)],
-                columns=rr.Transform3D.columns(translation=pos, quaternion=quat),
-            )
-        else:
-            rec.log(entity, rr.Transform3D(translation=pos[0], quaternion=quat[0]), static=True)
+def label_style(text: str) -> Any:
+    """The style of a text label (a white label on a point too small to see, readable
+    whatever colour it sits on); its positions are sent over time."""
+    return rr.Points3D.from_fields(colors=[(255, 255, 255)], radii=rr.Radius.ui_points(1.0), labels=[text],
+                                   show_labels=True)
 
 
-def send_label(rec: rr.RecordingStream, entity: str, text: str, t: FloatArray, anchor: FloatArray, lift: float) -> None:
-    """A white text label ``lift`` metres above ``anchor`` (``(k, 3)`` positions at times
-    ``t``), on a point too small to see: readable whatever colour it sits on."""
-    rec.log(entity, rr.Points3D.from_fields(colors=[(255, 255, 255)], radii=rr.Radius.ui_points(1.0), labels=[text],
-                                            show_labels=True), static=True)
-    pos = np.asarray(anchor, dtype=np.float64) + np.array([0.0, 0.0, lift])
-    rec.send_columns(entity, indexes=[time_column(np.asarray(t, dtype=np.float64))], columns=rr.Points3D.columns(positions=pos))
+GEOMETRY_CACHE = ChunkCache(size=4)
+"""The geometry chunks of the last models logged in this process, by :func:`geometry_key`."""
+
+# Everything of a model that rerun_loader_mjcf (and _ArmGeometryLogger) reads to draw it.
+_GEOMETRY_FIELDS = (
+    "names", "name_bodyadr", "name_geomadr", "geom_type", "geom_bodyid", "geom_contype", "geom_conaffinity",
+    "geom_group", "geom_pos", "geom_quat", "geom_size", "geom_rgba", "geom_matid", "geom_dataid", "mat_texid",
+    "mat_rgba", "mat_texrepeat", "mat_texuniform", "tex_pathadr", "tex_adr", "tex_height", "tex_width",
+    "tex_nchannel", "tex_data", "mesh_vertadr", "mesh_vertnum", "mesh_faceadr", "mesh_facenum", "mesh_normaladr",
+    "mesh_texcoordadr", "mesh_vert", "mesh_normal", "mesh_face", "mesh_facenormal", "mesh_texcoord",
+    "mesh_facetexcoord",
+)
+
+
+def geometry_key(model: mujoco.MjModel, t0: float) -> bytes:
+    """Identifies the geometry :func:`send_model_geometry` logs for ``model`` at ``t0``: a
+    digest of every model array the loader reads (so an edited model is logged afresh)."""
+    parts: list[Any] = [getattr(model, f) for f in _GEOMETRY_FIELDS]
+    return array_digest([*parts, float(model.stat.extent), min(float(t0), 0.0)])
 
 
 def send_model_geometry(rec: rr.RecordingStream, model: mujoco.MjModel, t0: float) -> list[str]:
     """The arm's geometry (static, at the start time ``t0``); returns each body's entity path
-    (index = body id), for streaming the poses with :func:`moving_bodies`."""
-    logger = _ArmGeometryLogger(model, entity_path_prefix=ARM_ROOT)
-    rec.set_time(TIMELINE, duration=min(t0, 0.0))
-    logger.log_model(recording=rec)
-    rec.reset_time()
-    return body_entities(model, logger)
+    (index = body id), for streaming the poses with :func:`moving_bodies`.
+
+    The geometry of a model is logged once per process (:data:`GEOMETRY_CACHE`); later
+    recordings of the same model get the same chunks, re-sent in one call."""
+
+    def log(stream: rr.RecordingStream) -> None:
+        # the loader logs primitive geoms (capsules, spheres, cylinders) as temporal data at
+        # the current time: put them at the start of the run
+        stream.set_time(TIMELINE, duration=min(float(t0), 0.0))
+        _ArmGeometryLogger(model, entity_path_prefix=ARM_ROOT).log_model(recording=stream)
+
+    rr.send_chunks(GEOMETRY_CACHE.get(geometry_key(model, t0), log), recording=rec)
+    return body_entities(model)
 
 
 def body_entities(model: mujoco.MjModel, logger: Any = None) -> list[str]:

@@ -10,7 +10,8 @@ recording on a single timeline ``sim_time`` (a duration, seconds of simulated ti
 * the target path (static), the end-effector trace growing over time, the current
   end-effector and target points, and a red marker on each failed joint from its failure on;
 * the time series of the run (joint angles, the measures ``r_i``, ``w``, ``min r``, the
-  tracking errors and the controller's slack flag), each sent with one ``send_columns``;
+  tracking errors and the controller's slack flag), one entity per quantity (the per-joint
+  ones hold one series per joint, named by joint), each chunk sent with one ``send_columns``;
 * the failure events (and an "incomplete" marker for an interrupted run) as text logs;
 * a blueprint that opens on the 3D view beside the plots.
 
@@ -83,10 +84,14 @@ ENTITY_PATHS: dict[str, str] = {
         "Points3D over sim_time: a red sphere at the anchor (xanchor) of each failed joint, from the time its "
         "brake engaged on"
     ),
-    "joints/q/<joint>": "Scalars over sim_time: measured joint angle of each arm joint (rad)",
-    "measures/r/<joint>": (
-        "Scalars over sim_time: relative manipulability r_i of each joint over the joints the controller "
-        "believes work (NaN once the joint is known to be locked)"
+    "joints/q": (
+        "Scalars over sim_time, one series per arm joint (legend: the joint's name, in joint order): "
+        "measured joint angles (rad)"
+    ),
+    "measures/r": (
+        "Scalars over sim_time, one series per arm joint (legend 'r <joint>', in joint order): relative "
+        "manipulability r_i of each joint over the joints the controller believes work (NaN once the joint is "
+        "known to be locked)"
     ),
     "measures/w": "Scalars over sim_time: manipulability w of the working joints' Jacobian",
     "measures/min_r": "Scalars over sim_time: min over the working joints of r_i",

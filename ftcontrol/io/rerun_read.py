@@ -47,22 +47,39 @@ def _duration_seconds(values: Any) -> FloatArray:
     return np.asarray(arr.to_numpy(zero_copy_only=False), dtype=np.float64) * 1e-9
 
 
-def read_series(path: Path, entity: str) -> tuple[np.ndarray, np.ndarray]:
+def _series_names(path: Path, entity: str) -> list[str]:
+    """The legend names (static ``SeriesLines:names``) of the series at ``entity``."""
+    for chunk in RrdReader(Path(path)).stream().filter(content=_entity_filter(entity), is_static=True):
+        batch = chunk.to_record_batch()
+        if "SeriesLines:names" in batch.schema.names:
+            names = [row for row in batch.column("SeriesLines:names").to_pylist() if row]
+            if names:
+                return [str(n) for n in names[-1]]
+    return []
+
+
+def read_series(path: Path, entity: str, series: int | str | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Read back a scalar series written by :func:`write_recording`.
 
     Args:
         path: the ``.rrd`` file.
-        entity: entity path, e.g. ``"measures/w"`` or ``"joints/q/j1"``.
+        entity: entity path, e.g. ``"measures/w"`` or ``"joints/q"``.
+        series: for an entity holding several series (one per joint: ``joints/q``,
+            ``measures/r``), the one to return: its index, or its legend name (``"j2"``,
+            ``"r j2"``); None returns them all.
 
     Returns:
         ``(times, values)``: ``sim_time`` in seconds and the scalar values (float64, NaN
-        preserved), sorted by time.
+        preserved), sorted by time; ``values`` is ``(T,)`` for an entity with one series (or
+        with ``series`` given) and ``(T, k)`` for ``k`` series.
 
     Raises:
-        KeyError: the file holds no scalars at ``entity`` on ``sim_time``.
+        KeyError: the file holds no scalars at ``entity`` on ``sim_time``, or no series
+            ``series`` there.
     """
     times: list[FloatArray] = []
     values: list[FloatArray] = []
+    width: int | None = None
     stream = RrdReader(Path(path)).stream().filter(content=_entity_filter(entity), is_static=False)
     for chunk in stream:
         batch = chunk.to_record_batch()
@@ -71,19 +88,28 @@ def read_series(path: Path, entity: str) -> tuple[np.ndarray, np.ndarray]:
             continue
         col = batch.column("Scalars:scalars")
         valid = np.asarray(col.is_valid().to_numpy(zero_copy_only=False), dtype=bool)
-        flat = col.flatten().to_numpy(zero_copy_only=False)
-        lengths = np.asarray(col.value_lengths().fill_null(0).to_numpy(zero_copy_only=False))
-        if not np.all(lengths[valid] == 1):
-            raise ValueError(f"{entity}: expected one scalar per row")
-        tt = _duration_seconds(batch.column(TIMELINE))
-        times.append(tt[valid])
-        values.append(np.asarray(flat, dtype=np.float64))
+        flat = np.asarray(col.flatten().to_numpy(zero_copy_only=False), dtype=np.float64)
+        lengths = np.asarray(col.value_lengths().fill_null(0).to_numpy(zero_copy_only=False))[valid]
+        if lengths.size and (np.any(lengths != lengths[0]) or (width is not None and lengths[0] != width)):
+            raise ValueError(f"{entity}: expected the same number of scalars on every row")
+        if lengths.size:
+            width = int(lengths[0])
+            tt = _duration_seconds(batch.column(TIMELINE))
+            times.append(tt[valid])
+            values.append(flat.reshape(-1, width))
     if not times:
         raise KeyError(f"no scalar series at {entity!r} on timeline {TIMELINE!r} in {path}")
     t_all = np.concatenate(times)
     v_all = np.concatenate(values)
     order = np.argsort(t_all, kind="stable")
-    return t_all[order], v_all[order]
+    v_all = v_all[order]
+    if series is not None:
+        names = _series_names(path, entity)
+        i = series if isinstance(series, int) else (names.index(series) if series in names else -1)
+        if not 0 <= i < v_all.shape[1]:
+            raise KeyError(f"no series {series!r} at {entity!r} in {path} (series: {names or v_all.shape[1]})")
+        return t_all[order], v_all[:, i]
+    return t_all[order], (v_all[:, 0] if v_all.shape[1] == 1 else v_all)
 
 
 def read_text_log_entries(path: Path, entity: str = "events") -> list[TextLogEntry]:

@@ -29,8 +29,11 @@ import rerun as rr
 from numpy.typing import NDArray
 
 from ftcontrol.core.kinematics import ArmKinematics
-from ftcontrol.io.blueprint import frame_points, make_blueprint, send_failure_marks, time_column
-from ftcontrol.io.rerun_arm import body_entities, framing_points, moving_bodies, replay_kinematics, send_label, send_model_geometry
+from ftcontrol.io import rerun_columns as cols
+from ftcontrol.io.blueprint import TIMELINE, BlueprintSender, frame_points, send_failure_marks
+from ftcontrol.io.rerun_arm import (
+    body_entities, framing_points, label_style, moving_bodies, replay_kinematics, send_model_geometry,
+)
 from ftcontrol.sim.trace import FailureEvent, RunTrace
 
 __all__ = ["APPLICATION_ID", "INCOMPLETE_MESSAGE", "RecordingStreamer", "RecordingWriteError", "detection_text", "failure_text"]
@@ -125,7 +128,8 @@ class RecordingStreamer:
         self.names = tuple(kinematics.joint_names)
         self.model_path = model_path
         self.path_points = target_path_points
-        self.B = max(16, int(math.ceil(math.sqrt(max(expected_steps, 1)))))
+        self.expected_steps = max(expected_steps, 1)
+        self.B = max(16, int(math.ceil(math.sqrt(self.expected_steps))))  # trace segment rows (see _send_trace)
         reach = float(kinematics.reach)
         self.marker_radius = max(0.01, 0.012 * reach)
         self.failure_radius = max(0.08, 0.035 * reach)
@@ -148,10 +152,12 @@ class RecordingStreamer:
         self.failed: RecordingWriteError | None = None
         self.path = path
         self._moving = moving_bodies(model, kinematics)
+        self._data = mujoco.MjData(model)  # the replay's (one per run: making one costs more than 50 replayed steps)
         self._bodies: list[str] = []
         self._frame_pts: list[FloatArray] = []  # what the 3D camera must show (arm over the run, path)
         self._spans: dict[str, list[float]] = {}  # plot -> [min, max] of its finite data so far
         self._failures: dict[str, tuple[float, float]] = {}  # joint -> (failure, detection) time
+        self._view = BlueprintSender(self.rec, APPLICATION_ID, has_orientation=self.has_ori)
         self._header(recording_name)
 
     # ------------------------------------------------------------------ static part
@@ -175,7 +181,7 @@ class RecordingStreamer:
         rec = self.rec
         if self.geometry:
             self._bodies = send_model_geometry(rec, self.model, float(t[start]) if stop > start else 0.0)
-            replay = replay_kinematics(self.model, self.kin, _f64(record.q[start:start + 1]))
+            replay = replay_kinematics(self.model, self.kin, _f64(record.q[start:start + 1]), self._data)
             for b, entity in enumerate(self._bodies):
                 if not self._moving[b] and replay.rows.size:
                     rec.log(entity, rr.Transform3D(translation=replay.xpos[0, b], quaternion=replay.xquat_xyzw[0, b]),
@@ -193,10 +199,9 @@ class RecordingStreamer:
         self._frame_pts.append(pts)
 
     def _send_view(self) -> None:
-        """The blueprint with its 3D camera framed on the arm and path seen so far."""
+        """The blueprint (the first time), its 3D camera framed on the arm and path seen so far."""
         pts = np.concatenate(self._frame_pts, axis=0) if self._frame_pts else np.empty((0, 3))
-        self.rec.send_blueprint(make_blueprint(has_orientation=self.has_ori, framing=frame_points(pts)),
-                                make_active=True, make_default=True)
+        self._view.reframe(frame_points(pts))
 
     def _update_spans(self, record: RunTrace, a: int, b: int) -> None:
         for plot, arrays in (("w", (record.w, record.min_r)), ("tracking", (record.pos_err, record.ori_err)), ("q", (record.q,))):
@@ -223,11 +228,12 @@ class RecordingStreamer:
             self.failed = RecordingWriteError(f"cannot write the recording {self.path}: {exc} (is the disk full?)")
             raise self.failed from None
 
-    def _style(self, entity: str, make: Callable[[], Any]) -> None:
-        """Log ``make()`` as the entity's static style, once (built only the first time)."""
+    def _style(self, entity: str, key: tuple[Any, ...], make: Callable[[], Any]) -> None:
+        """Log the archetype ``make()`` as the entity's static style, once per recording
+        (built once per process and ``key``: :func:`~ftcontrol.io.rerun_columns.static_batches`)."""
         if entity not in self._styled:
             self._styled.add(entity)
-            self.rec.log(entity, make(), static=True)
+            self.rec.log(entity, cols.static_batches(key, make), static=True)
 
     # ------------------------------------------------------------------ chunks
     def send(self, record: RunTrace, start: int, stop: int, events: Sequence[FailureEvent] = ()) -> None:
@@ -238,33 +244,40 @@ class RecordingStreamer:
         # (a kill loses at most the chunk being written), then encode this one
         self._flush(self.flush_timeout)
         t = _f64(record.t)
-        if start == 0 or self._last_time is None:
+        first = start == 0 or self._last_time is None
+        if first:
+            self._segment_rows(stop - start)
             self._first_chunk(record, t, start, stop)
         tc = t[start:stop]
-        replay = replay_kinematics(self.model, self.kin, _f64(record.q[start:stop]))
+        index = cols.TimeIndex(TIMELINE, tc)  # shared by every entity with a row per step
+        replay = replay_kinematics(self.model, self.kin, _f64(record.q[start:stop]), self._data)
         self._frame_pts.append(framing_points(self.model, self.kin, replay, _f64(record.ee_pos[start:stop]), samples=8))
-        if start == 0 or self._last_time is None:
+        if first:
             self._send_view()
         self._update_spans(record, start, stop)
         if self.geometry:
-            self._send_bodies(replay, tc)
-        self._send_points(record, start, stop, tc)
+            self._send_bodies(replay, tc, index)
+        self._send_points(record, start, stop, tc, index)
         self._send_failures(events, replay, tc)
-        self._send_series(record, start, stop, tc)
+        self._send_series(record, start, stop, index)
         self._last_time = float(tc[-1])
         self.sent = stop
         self._flush(0.0)  # start writing this chunk in the background
 
-    def _send_bodies(self, replay: Any, tc: FloatArray) -> None:
-        bt = tc[replay.rows]
-        if not bt.size:
-            return
-        for b, entity in enumerate(self._bodies):
-            if self._moving[b]:
-                self.rec.send_columns(entity, indexes=[time_column(bt)], columns=rr.Transform3D.columns(
-                    translation=replay.xpos[:, b], quaternion=replay.xquat_xyzw[:, b]))
+    def _rows_index(self, tc: FloatArray, index: cols.TimeIndex, rows: NDArray[np.int64]) -> cols.TimeIndex:
+        """The time index of ``rows`` of the chunk (the shared one when that is every row)."""
+        return index if rows.size == tc.size else cols.TimeIndex(TIMELINE, tc[rows])
 
-    def _send_points(self, record: RunTrace, start: int, stop: int, tc: FloatArray) -> None:
+    def _send_bodies(self, replay: Any, tc: FloatArray, index: cols.TimeIndex) -> None:
+        if not replay.rows.size:
+            return
+        bi = self._rows_index(tc, index, replay.rows)
+        moving = np.flatnonzero(self._moving)
+        columns = cols.many_transforms3d(replay.xpos[:, moving].transpose(1, 0, 2), replay.xquat_xyzw[:, moving].transpose(1, 0, 2))
+        for b, body_columns in zip(moving, columns):
+            self.rec.send_columns(self._bodies[b], indexes=[bi], columns=body_columns)
+
+    def _send_points(self, record: RunTrace, start: int, stop: int, tc: FloatArray, index: cols.TimeIndex) -> None:
         rec = self.rec
         for entity, arr, color, radius in (
             ("world/ee", record.ee_pos, _EE_COLOR, self.marker_radius),
@@ -273,30 +286,47 @@ class RecordingStreamer:
             pts = _f64(arr[start:stop])
             ok = np.flatnonzero(np.all(np.isfinite(pts), axis=1))
             if ok.size:
-                self._style(entity, lambda: rr.Points3D.from_fields(colors=[color], radii=radius))
-                rec.send_columns(entity, indexes=[time_column(tc[ok])], columns=rr.Points3D.columns(positions=pts[ok]))
+                self._style(entity, ("points", color, radius), lambda: rr.Points3D.from_fields(colors=[color], radii=radius))
+                rec.send_columns(entity, indexes=[self._rows_index(tc, index, ok)], columns=cols.points3d(pts[ok]))
         self._send_trace(_f64(record.ee_pos), _f64(record.t), start, stop)
+
+    def _segment_rows(self, chunk: int) -> None:
+        """The trace's segment length ``B`` (rows), fixed with the first chunk: ``sqrt(T)``
+        (at least 16), rounded up to a whole number of chunks when the run is streamed in
+        chunks no longer than ``4 sqrt(T)``, so that each chunk extends a single segment."""
+        b0 = max(16, int(math.ceil(math.sqrt(self.expected_steps))))
+        self.B = chunk * int(math.ceil(b0 / chunk)) if 0 < chunk < self.expected_steps and chunk <= 4 * b0 else b0
 
     def _send_trace(self, ee: FloatArray, t: FloatArray, start: int, stop: int) -> None:
         """The end-effector trace as a line strip growing with time, in segments.
 
-        Row ``j`` belongs to segment ``k = 0`` if ``j = 0`` else ``(j - 1) // B``; segment
-        ``k`` starts at row ``k B``, and at row ``j`` holds the points ``[k B, j]``. The data
-        sent is ``O(T B / TRACE_STRIDE)`` instead of ``O(T^2)``, with ``B ~ sqrt(T)``.
+        Row ``j`` belongs to segment ``k = j // B``; segment ``k`` starts at row
+        ``s = max(k B - 1, 0)`` (the last row of the previous segment, so that the segments
+        join), and at row ``j`` holds the (finite) points ``[s, j]``. The data sent is
+        ``O(T B / TRACE_STRIDE)`` instead of ``O(T^2)``, with ``B ~ sqrt(T)``.
         """
         B = self.B
-        pts32 = ee[: stop].astype(np.float32)
         rows = np.arange(start, stop)
         # the strip grows every TRACE_STRIDE rows (and at each segment's and chunk's end): the
         # viewer redraws it at a fraction of the control rate, and the data sent shrinks as much
-        rows = rows[(rows % TRACE_STRIDE == 0) | (rows % B == 0) | (rows == stop - 1)]
-        seg = np.where(rows == 0, 0, (rows - 1) // B)
+        rows = rows[(rows % TRACE_STRIDE == 0) | (rows % B == B - 1) | (rows == stop - 1)]
+        seg = rows // B
+        finite = np.all(np.isfinite(ee[:stop]), axis=1)
         for k in np.unique(seg):
             ends = rows[seg == k]
-            strips = [p[np.all(np.isfinite(p), axis=1)] for p in (pts32[k * B: e + 1] for e in ends)]
+            base = max(int(k) * B - 1, 0)
+            # the rows' strips end to end: row i holds the points base..ends[i], finite ones only
+            span = ends - base + 1
+            starts = np.zeros(span.size, dtype=np.int64)
+            np.cumsum(span[:-1], out=starts[1:])
+            idx = np.arange(int(span.sum())) - np.repeat(starts - base, span)
+            keep = finite[idx]
+            lengths = np.add.reduceat(keep.astype(np.int64), starts)
             entity = f"world/traced_path/seg{int(k):04d}"
-            self._style(entity, lambda: rr.LineStrips3D.from_fields(colors=[_TRACE_COLOR], radii=rr.Radius.ui_points(2.0)))
-            self.rec.send_columns(entity, indexes=[time_column(t[ends])], columns=rr.LineStrips3D.columns(strips=strips))
+            self._style(entity, ("trace",), lambda: rr.LineStrips3D.from_fields(colors=[_TRACE_COLOR],
+                                                                             radii=rr.Radius.ui_points(2.0)))
+            self.rec.send_columns(entity, indexes=[cols.TimeIndex(TIMELINE, t[ends])],
+                                  columns=cols.strips3d(ee[idx[keep]], lengths))
 
     def _send_failures(self, events: Sequence[FailureEvent], replay: Any, tc: FloatArray) -> None:
         n, last = len(self.names), float(tc[-1])
@@ -317,41 +347,46 @@ class RecordingStreamer:
             if 0 <= ev.index < n and sel.size:
                 anchor = replay.xanchor[np.searchsorted(replay.rows, sel), ev.index]
                 entity = f"world/failures/{ev.joint}"
-                self._style(entity, lambda: rr.Points3D.from_fields(colors=[_FAILURE_COLOR], radii=self.failure_radius))
-                self.rec.send_columns(entity, indexes=[time_column(tc[sel])],
-                                      columns=rr.Points3D.columns(positions=anchor))
+                radius = self.failure_radius
+                self._style(entity, ("failure", radius), lambda: rr.Points3D.from_fields(colors=[_FAILURE_COLOR], radii=radius))
+                at = cols.TimeIndex(TIMELINE, tc[sel])
+                self.rec.send_columns(entity, indexes=[at], columns=cols.points3d(anchor))
                 # the label above the sphere, in white (readable on the red sphere and on the arm)
-                send_label(self.rec, f"{entity}/label", f"{ev.joint} {ev.mode}", tc[sel], anchor, 1.6 * self.failure_radius)
+                label, text = f"{entity}/label", f"{ev.joint} {ev.mode}"
+                self._style(label, ("label", text), lambda: label_style(text))
+                self.rec.send_columns(label, indexes=[at], columns=cols.points3d(anchor + np.array([0.0, 0.0, 1.6 * radius])))
             self._failures[ev.joint] = (float(ev.time), float(ev.detected_time))
         self._send_events(times, texts, ["WARN"] * len(times))
 
     def _send_events(self, times: list[float], texts: list[str], levels: list[str]) -> None:
         if times:
             order = np.argsort(np.asarray(times), kind="stable")
-            self.rec.send_columns("events", indexes=[time_column(np.asarray(times)[order])], columns=rr.TextLog.columns(
+            self.rec.send_columns("events", indexes=[cols.TimeIndex(TIMELINE, np.asarray(times)[order])], columns=rr.TextLog.columns(
                 text=[texts[i] for i in order], level=[levels[i] for i in order]))
 
-    def _scalars(self, entity: str, tc: FloatArray, values: Any, *, name: str, color: tuple[int, int, int],
-                 step: bool = False) -> None:
-        self._style(entity, lambda: rr.SeriesLines(
-            names=name, colors=[color], widths=1.5,
+    def _scalars(self, entity: str, index: cols.TimeIndex, values: Any, *, names: Sequence[str],
+                 colors: Sequence[tuple[int, int, int]], step: bool = False) -> None:
+        """A plot's series at one entity: ``values`` ``(T,)``, or ``(T, k)`` for ``k`` series
+        (one legend entry each, ``names[i]`` in ``colors[i]``)."""
+        self._style(entity, ("series", tuple(names), tuple(colors), step), lambda: rr.SeriesLines(
+            names=list(names), colors=list(colors), widths=[1.5] * len(names),
             interpolation_mode=rr.components.InterpolationMode.StepAfter if step else None))
-        self.rec.send_columns(entity, indexes=[time_column(tc)], columns=rr.Scalars.columns(scalars=_f64(values)))
+        self.rec.send_columns(entity, indexes=[index], columns=cols.scalars(values))
 
-    def _send_series(self, record: RunTrace, a: int, b: int, tc: FloatArray) -> None:
-        q, r = _f64(record.q[a:b]), _f64(record.r[a:b])
-        for i, name in enumerate(self.names):
-            self._scalars(f"joints/q/{name}", tc, q[:, i], name=name, color=_joint_color(i))
-            self._scalars(f"measures/r/{name}", tc, r[:, i], name=f"r {name}", color=_joint_color(i))
-        self._scalars("measures/w", tc, record.w[a:b], name="w", color=(31, 119, 180))
-        self._scalars("measures/min_r", tc, record.min_r[a:b], name="min r", color=(214, 39, 40))
-        self._scalars("tracking/position_error", tc, record.pos_err[a:b], name="position error (m)",
-                      color=(44, 160, 44))
+    def _send_series(self, record: RunTrace, a: int, b: int, index: cols.TimeIndex) -> None:
+        joint_colors = [_joint_color(i) for i in range(len(self.names))]
+        self._scalars("joints/q", index, record.q[a:b], names=self.names, colors=joint_colors)
+        self._scalars("measures/r", index, record.r[a:b], names=[f"r {j}" for j in self.names], colors=joint_colors)
+        self._scalars("measures/w", index, record.w[a:b], names=["w"], colors=[(31, 119, 180)])
+        self._scalars("measures/min_r", index, record.min_r[a:b], names=["min r"], colors=[(214, 39, 40)])
+        self._scalars("tracking/position_error", index, record.pos_err[a:b], names=["position error (m)"],
+                      colors=[(44, 160, 44)])
         ori = _f64(record.ori_err[a:b])
         if self.has_ori and np.any(np.isfinite(ori)) or "tracking/orientation_error" in self._styled:
-            self._scalars("tracking/orientation_error", tc, ori, name="orientation error (rad)", color=(148, 103, 189))
-        self._scalars("controller/slack", tc, record.slack[a:b], name="slack (task relaxed)", color=(255, 127, 14),
-                      step=True)
+            self._scalars("tracking/orientation_error", index, ori, names=["orientation error (rad)"],
+                          colors=[(148, 103, 189)])
+        self._scalars("controller/slack", index, record.slack[a:b], names=["slack (task relaxed)"],
+                      colors=[(255, 127, 14)], step=True)
 
     # ------------------------------------------------------------------ end
     def finish(self, *, complete: bool, steps: int) -> None:
@@ -366,6 +401,7 @@ class RecordingStreamer:
             if self.failed is None:
                 self.rec.flush(timeout_sec=self.flush_timeout)
         finally:
+            self._view.close()
             self.rec.disconnect()
 
     def close(self) -> None:
@@ -374,4 +410,5 @@ class RecordingStreamer:
             if self.failed is None:
                 self.rec.flush(timeout_sec=self.flush_timeout)
         finally:
+            self._view.close()
             self.rec.disconnect()

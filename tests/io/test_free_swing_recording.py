@@ -23,8 +23,7 @@ def test_free_failure_recording_shows_the_swing_and_both_angles(tmp_path: Path) 
     f = res.summary["failures"][0]
     assert f["mode"] == "free" and abs(f["locked_angle"] - f["failure_angle"]) > 0.01  # it swung
     rrd = tmp_path / "run" / "run.rrd"
-    t, q = read_series(rrd, "joints/q/j2")
-    q = np.asarray(q, dtype=float).reshape(len(t), -1)[:, 0]
+    t, q = read_series(rrd, "joints/q", "j2")
     before = q[np.argmin(np.abs(t - f["time"]))]
     after = q[np.argmin(np.abs(t - (f["detected_time"] + 0.05)))]
     assert abs(before - f["failure_angle"]) < 5e-3 and abs(after - f["locked_angle"]) < 5e-3

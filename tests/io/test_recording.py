@@ -174,18 +174,24 @@ def test_series_round_trip(case, tmp_path: Path) -> None:
     assert out.is_file() and out.stat().st_size > 0
     T = rec.t.size
 
-    def check(entity: str, expected: np.ndarray) -> None:
-        times, values = read_series(out, entity)
+    def check(entity: str, expected: np.ndarray, series: int | str | None = None) -> None:
+        times, values = read_series(out, entity, series)
         assert times.shape == (T,), entity
         np.testing.assert_allclose(times, rec.t, atol=1e-9, err_msg=entity)
         np.testing.assert_allclose(values, np.asarray(expected, dtype=float), rtol=0, atol=1e-12, equal_nan=True,
                                    err_msg=entity)
 
+    # the per-joint plots: one entity, one series per joint (in joint order, named by joint)
+    check("joints/q", rec.q)
+    check("measures/r", rec.r)
     for i, name in enumerate(kin.joint_names):
-        check(f"joints/q/{name}", rec.q[:, i])
-        check(f"measures/r/{name}", rec.r[:, i])
+        check("joints/q", rec.q[:, i], series=i)
+        check("joints/q", rec.q[:, i], series=name)
+        check("measures/r", rec.r[:, i], series=f"r {name}")
+    with pytest.raises(KeyError):
+        read_series(out, "joints/q", series="no such joint")
     # the failed joint's r is NaN after detection, and stays NaN when read back
-    _, r_fail = read_series(out, f"measures/r/{rec.failures[0].joint}")
+    _, r_fail = read_series(out, "measures/r", f"r {rec.failures[0].joint}")
     assert np.isnan(r_fail[-1]) and np.isfinite(r_fail[0])
     check("measures/w", rec.w)
     check("measures/min_r", rec.min_r)
@@ -198,9 +204,13 @@ def test_series_round_trip(case, tmp_path: Path) -> None:
             read_series(out, "tracking/orientation_error")
 
     chunks = chunks_by_entity(out)
-    # Series have display names (SeriesLines) named by joint.
-    style = [c for c in chunks[f"joints/q/{kin.joint_names[0]}"] if c.is_static]
-    assert style and style[0].to_record_batch().column("SeriesLines:names").to_pylist() == [[kin.joint_names[0]]]
+    # Series have display names (SeriesLines), one per joint, and a colour each.
+    style = [c for c in chunks["joints/q"] if c.is_static]
+    batch = style[0].to_record_batch()
+    assert style and batch.column("SeriesLines:names").to_pylist() == [list(kin.joint_names)]
+    assert len(batch.column("SeriesLines:colors").to_pylist()[0]) == kin.n
+    r_style = next(c for c in chunks["measures/r"] if c.is_static).to_record_batch()
+    assert r_style.column("SeriesLines:names").to_pylist() == [[f"r {j}" for j in kin.joint_names]]
 
 
 def test_recording_store_timeline_and_blueprint(case, tmp_path: Path) -> None:

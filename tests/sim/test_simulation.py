@@ -293,22 +293,22 @@ def test_recording_holds_series_and_failure_event(tmp_path: Path) -> None:
     rec = res.record
     T = rec.t.size
     assert T == res.summary["control_steps"] == 200
-    for entity in ["measures/min_r", "tracking/position_error"] + [f"measures/r/{j}" for j in rec.joint_names] + [
-        f"joints/q/{j}" for j in rec.joint_names
-    ]:
+    for entity in ["measures/min_r", "tracking/position_error", "measures/r", "joints/q"]:
         t, v = read_series(rrd, entity)
         assert t.size == T, entity
         np.testing.assert_allclose(t, rec.t, atol=1e-9)
+    np.testing.assert_allclose(read_series(rrd, "joints/q")[1], rec.q, atol=1e-12)  # (T, n): a series per joint
     for i, j in enumerate(rec.joint_names):
-        np.testing.assert_allclose(read_series(rrd, f"joints/q/{j}")[1], rec.q[:, i], atol=1e-12)
+        np.testing.assert_allclose(read_series(rrd, "joints/q", j)[1], rec.q[:, i], atol=1e-12)
     # r of the locked joint is NaN once the controller knows; the others are brute-force r
-    t, r2 = read_series(rrd, "measures/r/j2")
+    t, r2 = read_series(rrd, "measures/r", "r j2")
     assert np.all(np.isnan(r2[t >= 1.05 + 1e-9])) and np.all(np.isfinite(r2[t < 1.0]))
     kin = res.simulation.kinematics
     k = 50
     J = kin.evaluate(rec.q[k], hessian=False).J
+    r_all = read_series(rrd, "measures/r")[1]
     for i, j in enumerate(rec.joint_names):
-        assert read_series(rrd, f"measures/r/{j}")[1][k] == pytest.approx(brute_r(J)[i], abs=1e-6)
+        assert r_all[k, i] == pytest.approx(brute_r(J)[i], abs=1e-6)
     entries = read_text_log_entries(rrd)
     warn = [e for e in entries if e.level == "WARN"]
     assert warn and "j2" in warn[0].text and "locked" in warn[0].text

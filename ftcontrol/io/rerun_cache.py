@@ -1,0 +1,83 @@
+"""Static recording content built once per process and re-sent as ready chunks.
+
+Some of a recording's content is the same for every run of a model: the arm's geometry
+(meshes, primitives, textures). Logging it goes through the SDK's Python archetypes, and
+its Arrow arrays are views of numpy arrays whose release, once Rerun's writer thread has
+written them, takes the GIL. :func:`recorded_chunks` logs such content once into a
+throwaway recording file and reads it back with the SDK's reader: the chunks then live in
+memory Rerun owns, and :func:`rerun.send_chunks` sends them to each new recording in one
+call (they take that recording's identity). :class:`ChunkCache` keeps the last few, by a
+key that identifies the content (:func:`array_digest` of everything it is built from).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import tempfile
+from collections import OrderedDict
+from collections.abc import Callable, Iterable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import rerun as rr
+from rerun.chunk import Chunk, RrdReader
+
+__all__ = ["ChunkCache", "array_digest", "recorded_chunks"]
+
+
+def array_digest(parts: Iterable[Any]) -> bytes:
+    """SHA-256 of ``parts`` (numpy arrays, bytes, str, numbers), each with its shape and type."""
+    h = hashlib.sha256()
+    for p in parts:
+        if isinstance(p, (bytes, bytearray, memoryview)):
+            h.update(b"b%d:" % len(p))
+            h.update(p)
+        elif isinstance(p, np.ndarray):
+            a = np.ascontiguousarray(p)
+            h.update(f"a{a.dtype.str}{a.shape}:".encode())
+            h.update(a.view(np.uint8).reshape(-1) if a.size else b"")
+        else:
+            h.update(f"v{type(p).__name__}{p!r}:".encode())
+    return h.digest()
+
+
+def recorded_chunks(log: Callable[[rr.RecordingStream], None]) -> tuple[Chunk, ...]:
+    """The chunks ``log(stream)`` writes to a recording (no ``log_tick``/``log_time``
+    timelines, recording properties left out), read back from a temporary file."""
+    with tempfile.TemporaryDirectory(prefix="ftcontrol-rrd-") as tmp:
+        path = Path(tmp) / "static.rrd"
+        stream = rr.RecordingStream("ftcontrol-static")
+        stream.set_log_tick_enabled(False)
+        stream.set_log_time_enabled(False)
+        stream.set_sinks(rr.FileSink(str(path)))
+        try:
+            log(stream)
+        finally:
+            stream.disconnect()
+        return tuple(c for c in RrdReader(path).stream() if not c.entity_path.startswith("/__properties"))
+
+
+class ChunkCache:
+    """The chunks of the last ``size`` contents built (least recently used dropped)."""
+
+    def __init__(self, size: int = 4) -> None:
+        self.size = size
+        self._items: OrderedDict[bytes, tuple[Chunk, ...]] = OrderedDict()
+
+    def get(self, key: bytes, log: Callable[[rr.RecordingStream], None]) -> tuple[Chunk, ...]:
+        """The chunks of ``key``, built with :func:`recorded_chunks` of ``log`` if missing."""
+        if key in self._items:
+            self._items.move_to_end(key)
+            return self._items[key]
+        chunks = recorded_chunks(log)
+        self._items[key] = chunks
+        while len(self._items) > self.size:
+            self._items.popitem(last=False)
+        return chunks
+
+    def clear(self) -> None:
+        self._items.clear()
+
+    def __len__(self) -> int:
+        return len(self._items)

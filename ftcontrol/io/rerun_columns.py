@@ -1,0 +1,185 @@
+"""Columns for ``RecordingStream.send_columns`` built straight from numpy arrays, in memory
+Arrow owns.
+
+The SDK's own builders (``rr.Scalars.columns``, ``rr.Points3D.columns``,
+``rr.Transform3D.columns``, ``rr.LineStrips3D.columns``, ``rr.TimeColumn``) cost far more
+than the data, twice over:
+
+* they validate and convert their arguments in Python on every call (a few hundred
+  microseconds per entity and chunk);
+* their Arrow arrays are zero-copy views of numpy arrays. Rerun's writer thread drops
+  each chunk once it is written, and releasing a numpy-backed Arrow buffer takes the GIL:
+  every chunk then makes the writer wait for the simulating thread to hand the GIL over
+  (Python's switch interval, 5 ms), which slows both.
+
+The functions here build the same Arrow arrays (same component descriptors, same Arrow
+types, taken from the SDK once, same float32 / nanosecond conversions) in a few numpy and
+pyarrow calls, copied into buffers allocated by Arrow (released without the GIL), and
+wrap them in the ``ComponentColumn`` / ``TimeColumnLike`` interfaces ``send_columns``
+takes. ``tests/io/test_recording_columns.py`` checks that each produces exactly what the
+SDK's builder produces.
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+from collections.abc import Callable, Hashable
+from functools import cache
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+import rerun as rr
+from numpy.typing import ArrayLike
+
+__all__ = ["TimeIndex", "many_transforms3d", "owned_array", "points3d", "scalars", "static_batches", "strips3d",
+           "transforms3d"]
+
+
+def owned_array(values: ArrayLike, dtype: Any, arrow_type: pa.DataType) -> pa.Array:
+    """A flat Arrow array of ``values`` (cast to the numpy ``dtype``) in an Arrow-allocated
+    buffer (no reference to a Python object)."""
+    flat = np.asarray(values, dtype=dtype).reshape(-1)
+    buf = pa.allocate_buffer(flat.nbytes)
+    np.frombuffer(buf, dtype=flat.dtype)[:] = flat
+    return pa.Array.from_buffers(arrow_type, flat.size, [None, buf])
+
+
+def _offsets(rows: int, per_row: int) -> pa.Array:
+    return owned_array(np.arange(rows + 1, dtype=np.int32) * np.int32(per_row), np.int32, pa.int32())
+
+
+class _Column(rr.ComponentColumn):
+    """A component column whose Arrow list array (one list per row) is already built."""
+
+    def __init__(self, descriptor: Any, array: pa.Array) -> None:  # the base class would rebuild the array
+        self.descriptor = descriptor
+        self._array = array
+
+    def as_arrow_array(self) -> pa.Array:
+        return self._array
+
+
+class TimeIndex:
+    """A duration index column (seconds), converted once and shared by every entity of a
+    chunk (what ``rr.TimeColumn(timeline, duration=seconds)`` builds)."""
+
+    __slots__ = ("array", "timeline")
+
+    def __init__(self, timeline: str, seconds: ArrayLike) -> None:
+        self.timeline = timeline
+        s = np.asarray(seconds, dtype=np.float64).reshape(-1)
+        self.array = owned_array((s * 1e9).astype("timedelta64[ns]").view(np.int64), np.int64, pa.duration("ns"))
+
+    def timeline_name(self) -> str:
+        return self.timeline
+
+    def as_arrow_array(self) -> pa.Array:
+        return self.array
+
+    def __len__(self) -> int:
+        return len(self.array)
+
+
+@cache
+def _types() -> dict[str, pa.DataType]:
+    """The Arrow value types the SDK uses for each component (from a one-row sample)."""
+    one = np.zeros((1, 3))
+
+    def value_type(cols: Any, i: int = 0) -> pa.DataType:
+        return list(cols)[i].as_arrow_array().type.value_type
+
+    tf = rr.Transform3D.columns(translation=one, quaternion=np.array([[0.0, 0.0, 0.0, 1.0]]))
+    return {
+        "vec3": value_type(rr.Points3D.columns(positions=one)),
+        "translation": value_type(tf, 0),
+        "quat": value_type(tf, 1),
+        "strip": value_type(rr.LineStrips3D.columns(strips=[one])),
+    }
+
+
+@cache
+def _descriptors() -> dict[str, Any]:
+    return {
+        "scalars": rr.Scalars.descriptor_scalars(),
+        "positions": rr.Points3D.descriptor_positions(),
+        "translation": rr.Transform3D.descriptor_translation(),
+        "quaternion": rr.Transform3D.descriptor_quaternion(),
+        "strips": rr.LineStrips3D.descriptor_strips(),
+    }
+
+
+def _fixed(values: ArrayLike, dtype: pa.DataType) -> pa.Array:
+    """float32 fixed-size lists (points, quaternions) of the rows of ``values``."""
+    return pa.FixedSizeListArray.from_arrays(owned_array(values, np.float32, pa.float32()), type=dtype)
+
+
+def _column(kind: str, values: pa.Array, rows: int, per_row: int = 1) -> _Column:
+    return _Column(_descriptors()[kind], pa.ListArray.from_arrays(_offsets(rows, per_row), values))
+
+
+def scalars(values: ArrayLike) -> list[rr.ComponentColumn]:
+    """``Scalars`` column: one value per row for ``(T,)``, ``k`` values per row (one per
+    series) for ``(T, k)``; float64, NaN kept."""
+    v = np.asarray(values, dtype=np.float64)
+    rows, k = (v.shape[0], 1) if v.ndim == 1 else (v.shape[0], v.shape[1])
+    return [_column("scalars", owned_array(v, np.float64, pa.float64()), rows, k)]
+
+
+def points3d(positions: ArrayLike) -> list[rr.ComponentColumn]:
+    """``Points3D`` positions column: one point per row (``(T, 3)``, float32)."""
+    p = np.asarray(positions)
+    return [_column("positions", _fixed(p, _types()["vec3"]), p.shape[0])]
+
+
+def transforms3d(translation: ArrayLike, quaternion_xyzw: ArrayLike) -> list[rr.ComponentColumn]:
+    """``Transform3D`` columns: translation ``(T, 3)`` and quaternion ``(T, 4)`` (xyzw)."""
+    return many_transforms3d(np.asarray(translation)[None], np.asarray(quaternion_xyzw)[None])[0]
+
+
+def many_transforms3d(translations: ArrayLike, quaternions_xyzw: ArrayLike) -> list[list[rr.ComponentColumn]]:
+    """:func:`transforms3d` of ``m`` entities at once (``(m, T, 3)`` and ``(m, T, 4)``): one
+    buffer per component for all of them, each entity's column a slice of it."""
+    tr, qu = np.asarray(translations), np.asarray(quaternions_xyzw)
+    m, rows = tr.shape[0], tr.shape[1]
+    types, desc = _types(), _descriptors()
+    offsets = _offsets(rows, 1)
+    all_tr, all_qu = _fixed(tr, types["translation"]), _fixed(qu, types["quat"])
+    return [
+        [_Column(desc["translation"], pa.ListArray.from_arrays(offsets, all_tr.slice(i * rows, rows))),
+         _Column(desc["quaternion"], pa.ListArray.from_arrays(offsets, all_qu.slice(i * rows, rows)))]
+        for i in range(m)
+    ]
+
+
+def strips3d(points: ArrayLike, lengths: ArrayLike) -> list[rr.ComponentColumn]:
+    """``LineStrips3D`` strips column: one strip per row, the rows' strips concatenated in
+    ``points`` (``(P, 3)``), row ``i`` holding the next ``lengths[i]`` points."""
+    n = np.asarray(lengths, dtype=np.int32).reshape(-1)
+    strip_offsets = np.zeros(n.size + 1, dtype=np.int32)
+    np.cumsum(n, out=strip_offsets[1:])
+    types = _types()
+    strips = pa.ListArray.from_arrays(owned_array(strip_offsets, np.int32, pa.int32()), _fixed(points, types["vec3"]),
+                                      type=types["strip"])
+    return [_column("strips", strips, n.size)]
+
+
+_STATIC: OrderedDict[Hashable, list[Any]] = OrderedDict()
+_STATIC_SIZE = 256
+
+
+def static_batches(key: Hashable, make: Callable[[], Any]) -> list[Any]:
+    """The component batches of the archetype ``make()`` (a style: colours, radii, series
+    names), built once per ``key`` and kept here: re-logging them costs no Python
+    conversion, and as this cache holds their arrays, Rerun's writer thread never frees a
+    numpy-backed buffer (which would take the GIL)."""
+    if key in _STATIC:
+        _STATIC.move_to_end(key)
+        return _STATIC[key]
+    batches = list(make().as_component_batches())
+    for b in batches:
+        b.as_arrow_array()  # built now, kept with the batch
+    _STATIC[key] = batches
+    while len(_STATIC) > _STATIC_SIZE:
+        _STATIC.popitem(last=False)
+    return batches

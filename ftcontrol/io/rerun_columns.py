@@ -32,8 +32,8 @@ import pyarrow as pa
 import rerun as rr
 from numpy.typing import ArrayLike
 
-__all__ = ["TimeIndex", "many_transforms3d", "owned_array", "points3d", "scalars", "static_batches", "strips3d",
-           "transforms3d"]
+__all__ = ["Send", "TimeIndex", "many_scalars", "many_transforms3d", "owned_array", "points3d", "scalars", "sender",
+           "static_batches", "strips3d", "transforms3d"]
 
 
 def owned_array(values: ArrayLike, dtype: Any, arrow_type: pa.DataType) -> pa.Array:
@@ -45,8 +45,18 @@ def owned_array(values: ArrayLike, dtype: Any, arrow_type: pa.DataType) -> pa.Ar
     return pa.Array.from_buffers(arrow_type, flat.size, [None, buf])
 
 
+_OFFSETS: OrderedDict[tuple[int, int], pa.Array] = OrderedDict()
+
+
 def _offsets(rows: int, per_row: int) -> pa.Array:
-    return owned_array(np.arange(rows + 1, dtype=np.int32) * np.int32(per_row), np.int32, pa.int32())
+    """The list offsets of ``rows`` lists of ``per_row`` items (the same every chunk: kept)."""
+    key = (rows, per_row)
+    found = _OFFSETS.get(key)
+    if found is None:
+        found = _OFFSETS[key] = owned_array(np.arange(rows + 1, dtype=np.int32) * np.int32(per_row), np.int32, pa.int32())
+        while len(_OFFSETS) > 64:
+            _OFFSETS.popitem(last=False)
+    return found
 
 
 class _Column(rr.ComponentColumn):
@@ -58,6 +68,28 @@ class _Column(rr.ComponentColumn):
 
     def as_arrow_array(self) -> pa.Array:
         return self._array
+
+
+Send = Callable[[str, "TimeIndex", list[Any]], None]
+"""``send(entity, index, columns)``: one chunk of columns at ``entity`` (see :func:`sender`)."""
+
+
+def sender(rec: rr.RecordingStream) -> Send:
+    """``rec.send_columns(entity, indexes=[index], columns=columns)`` without the SDK's
+    per-call Python argument handling: the native call that method ends in
+    (``rerun_bindings.send_arrow_chunk``), or the method itself if this SDK has none."""
+    try:
+        from rerun_bindings import send_arrow_chunk
+
+        native = rec.to_native()
+    except (ImportError, AttributeError):  # pragma: no cover - another SDK layout
+        return lambda entity, index, columns: rec.send_columns(entity, indexes=[index], columns=columns)
+
+    def send(entity: str, index: TimeIndex, columns: list[Any]) -> None:
+        components = {c.component_descriptor(): c.as_arrow_array() for c in columns}
+        send_arrow_chunk(entity, timelines={index.timeline: index.array}, components=components, recording=native)
+
+    return send
 
 
 class TimeIndex:
@@ -121,9 +153,21 @@ def _column(kind: str, values: pa.Array, rows: int, per_row: int = 1) -> _Column
 def scalars(values: ArrayLike) -> list[rr.ComponentColumn]:
     """``Scalars`` column: one value per row for ``(T,)``, ``k`` values per row (one per
     series) for ``(T, k)``; float64, NaN kept."""
-    v = np.asarray(values, dtype=np.float64)
-    rows, k = (v.shape[0], 1) if v.ndim == 1 else (v.shape[0], v.shape[1])
-    return [_column("scalars", owned_array(v, np.float64, pa.float64()), rows, k)]
+    return many_scalars([values])[0]
+
+
+def many_scalars(blocks: list[ArrayLike]) -> list[list[rr.ComponentColumn]]:
+    """:func:`scalars` of several entities with the same rows at once (one buffer for all)."""
+    arrays = [np.asarray(b, dtype=np.float64) for b in blocks]
+    rows = arrays[0].shape[0]
+    widths = [1 if a.ndim == 1 else a.shape[1] for a in arrays]
+    ends = np.cumsum([0, *(rows * w for w in widths)])
+    buf = pa.allocate_buffer(int(ends[-1]) * 8)
+    flat = np.frombuffer(buf, dtype=np.float64)
+    for a, lo, hi in zip(arrays, ends[:-1], ends[1:]):
+        flat[lo:hi] = a.reshape(-1)
+    values = pa.Array.from_buffers(pa.float64(), int(ends[-1]), [None, buf])
+    return [[_column("scalars", values.slice(int(lo), int(hi - lo)), rows, w)] for w, lo, hi in zip(widths, ends[:-1], ends[1:])]
 
 
 def points3d(positions: ArrayLike) -> list[rr.ComponentColumn]:

@@ -92,6 +92,13 @@ def _f64(a: Any) -> FloatArray:
     return np.asarray(a, dtype=np.float64)
 
 
+def _finite_rows(pts: FloatArray) -> NDArray[np.int64] | None:
+    """The rows of ``pts`` without NaN or inf, or None when that is all of them."""
+    if np.isfinite(pts).all():
+        return None
+    return np.flatnonzero(np.isfinite(pts).all(axis=1))
+
+
 class RecordingWriteError(OSError):
     """The recording could not be written (the disk is full, the folder went away): one line,
     not a traceback; the run's summary still says what was simulated."""
@@ -152,12 +159,14 @@ class RecordingStreamer:
         self.failed: RecordingWriteError | None = None
         self.path = path
         self._moving = moving_bodies(model, kinematics)
+        self._moving_ids = np.flatnonzero(self._moving)
         self._data = mujoco.MjData(model)  # the replay's (one per run: making one costs more than 50 replayed steps)
         self._bodies: list[str] = []
         self._frame_pts: list[FloatArray] = []  # what the 3D camera must show (arm over the run, path)
         self._spans: dict[str, list[float]] = {}  # plot -> [min, max] of its finite data so far
         self._failures: dict[str, tuple[float, float]] = {}  # joint -> (failure, detection) time
         self._view = BlueprintSender(self.rec, APPLICATION_ID, has_orientation=self.has_ori)
+        self._send = cols.sender(self.rec)
         self._header(recording_name)
 
     # ------------------------------------------------------------------ static part
@@ -264,30 +273,29 @@ class RecordingStreamer:
         self.sent = stop
         self._flush(0.0)  # start writing this chunk in the background
 
-    def _rows_index(self, tc: FloatArray, index: cols.TimeIndex, rows: NDArray[np.int64]) -> cols.TimeIndex:
-        """The time index of ``rows`` of the chunk (the shared one when that is every row)."""
-        return index if rows.size == tc.size else cols.TimeIndex(TIMELINE, tc[rows])
+    def _rows_index(self, tc: FloatArray, index: cols.TimeIndex, rows: NDArray[np.int64] | None) -> cols.TimeIndex:
+        """The time index of ``rows`` of the chunk (the shared one for every row: None)."""
+        return index if rows is None or rows.size == tc.size else cols.TimeIndex(TIMELINE, tc[rows])
 
     def _send_bodies(self, replay: Any, tc: FloatArray, index: cols.TimeIndex) -> None:
         if not replay.rows.size:
             return
         bi = self._rows_index(tc, index, replay.rows)
-        moving = np.flatnonzero(self._moving)
-        columns = cols.many_transforms3d(replay.xpos[:, moving].transpose(1, 0, 2), replay.xquat_xyzw[:, moving].transpose(1, 0, 2))
+        moving = self._moving_ids
+        columns = cols.many_transforms3d(replay.xpos.transpose(1, 0, 2)[moving], replay.xquat_xyzw.transpose(1, 0, 2)[moving])
         for b, body_columns in zip(moving, columns):
-            self.rec.send_columns(self._bodies[b], indexes=[bi], columns=body_columns)
+            self._send(self._bodies[b], bi, body_columns)
 
     def _send_points(self, record: RunTrace, start: int, stop: int, tc: FloatArray, index: cols.TimeIndex) -> None:
-        rec = self.rec
         for entity, arr, color, radius in (
             ("world/ee", record.ee_pos, _EE_COLOR, self.marker_radius),
             ("world/target", record.target_pos, _TARGET_COLOR, self.marker_radius * 0.8),
         ):
             pts = _f64(arr[start:stop])
-            ok = np.flatnonzero(np.all(np.isfinite(pts), axis=1))
-            if ok.size:
+            ok = _finite_rows(pts)
+            if ok is None or ok.size:
                 self._style(entity, ("points", color, radius), lambda: rr.Points3D.from_fields(colors=[color], radii=radius))
-                rec.send_columns(entity, indexes=[self._rows_index(tc, index, ok)], columns=cols.points3d(pts[ok]))
+                self._send(entity, self._rows_index(tc, index, ok), cols.points3d(pts if ok is None else pts[ok]))
         self._send_trace(_f64(record.ee_pos), _f64(record.t), start, stop)
 
     def _segment_rows(self, chunk: int) -> None:
@@ -311,22 +319,28 @@ class RecordingStreamer:
         # viewer redraws it at a fraction of the control rate, and the data sent shrinks as much
         rows = rows[(rows % TRACE_STRIDE == 0) | (rows % B == B - 1) | (rows == stop - 1)]
         seg = rows // B
-        finite = np.all(np.isfinite(ee[:stop]), axis=1)
-        for k in np.unique(seg):
+        all_finite = bool(np.isfinite(ee[:stop]).all())
+        finite = None if all_finite else np.isfinite(ee[:stop]).all(axis=1)
+        for k in range(int(seg[0]), int(seg[-1]) + 1):
             ends = rows[seg == k]
-            base = max(int(k) * B - 1, 0)
+            if not ends.size:
+                continue
+            base = max(k * B - 1, 0)
             # the rows' strips end to end: row i holds the points base..ends[i], finite ones only
             span = ends - base + 1
             starts = np.zeros(span.size, dtype=np.int64)
             np.cumsum(span[:-1], out=starts[1:])
             idx = np.arange(int(span.sum())) - np.repeat(starts - base, span)
-            keep = finite[idx]
-            lengths = np.add.reduceat(keep.astype(np.int64), starts)
-            entity = f"world/traced_path/seg{int(k):04d}"
+            if finite is None:
+                lengths = span
+            else:
+                keep = finite[idx]
+                lengths = np.add.reduceat(keep.astype(np.int64), starts)
+                idx = idx[keep]
+            entity = f"world/traced_path/seg{k:04d}"
             self._style(entity, ("trace",), lambda: rr.LineStrips3D.from_fields(colors=[_TRACE_COLOR],
                                                                              radii=rr.Radius.ui_points(2.0)))
-            self.rec.send_columns(entity, indexes=[cols.TimeIndex(TIMELINE, t[ends])],
-                                  columns=cols.strips3d(ee[idx[keep]], lengths))
+            self._send(entity, cols.TimeIndex(TIMELINE, t[ends]), cols.strips3d(ee[idx], lengths))
 
     def _send_failures(self, events: Sequence[FailureEvent], replay: Any, tc: FloatArray) -> None:
         n, last = len(self.names), float(tc[-1])
@@ -350,43 +364,46 @@ class RecordingStreamer:
                 radius = self.failure_radius
                 self._style(entity, ("failure", radius), lambda: rr.Points3D.from_fields(colors=[_FAILURE_COLOR], radii=radius))
                 at = cols.TimeIndex(TIMELINE, tc[sel])
-                self.rec.send_columns(entity, indexes=[at], columns=cols.points3d(anchor))
+                self._send(entity, at, cols.points3d(anchor))
                 # the label above the sphere, in white (readable on the red sphere and on the arm)
                 label, text = f"{entity}/label", f"{ev.joint} {ev.mode}"
                 self._style(label, ("label", text), lambda: label_style(text))
-                self.rec.send_columns(label, indexes=[at], columns=cols.points3d(anchor + np.array([0.0, 0.0, 1.6 * radius])))
+                self._send(label, at, cols.points3d(anchor + np.array([0.0, 0.0, 1.6 * radius])))
             self._failures[ev.joint] = (float(ev.time), float(ev.detected_time))
         self._send_events(times, texts, ["WARN"] * len(times))
 
     def _send_events(self, times: list[float], texts: list[str], levels: list[str]) -> None:
         if times:
             order = np.argsort(np.asarray(times), kind="stable")
-            self.rec.send_columns("events", indexes=[cols.TimeIndex(TIMELINE, np.asarray(times)[order])], columns=rr.TextLog.columns(
-                text=[texts[i] for i in order], level=[levels[i] for i in order]))
+            self._send("events", cols.TimeIndex(TIMELINE, np.asarray(times)[order]), list(rr.TextLog.columns(
+                text=[texts[i] for i in order], level=[levels[i] for i in order])))
 
-    def _scalars(self, entity: str, index: cols.TimeIndex, values: Any, *, names: Sequence[str],
-                 colors: Sequence[tuple[int, int, int]], step: bool = False) -> None:
-        """A plot's series at one entity: ``values`` ``(T,)``, or ``(T, k)`` for ``k`` series
-        (one legend entry each, ``names[i]`` in ``colors[i]``)."""
-        self._style(entity, ("series", tuple(names), tuple(colors), step), lambda: rr.SeriesLines(
-            names=list(names), colors=list(colors), widths=[1.5] * len(names),
-            interpolation_mode=rr.components.InterpolationMode.StepAfter if step else None))
-        self.rec.send_columns(entity, indexes=[index], columns=cols.scalars(values))
-
-    def _send_series(self, record: RunTrace, a: int, b: int, index: cols.TimeIndex) -> None:
+    def _series(self, record: RunTrace, a: int, b: int) -> list[tuple[str, Any, list[str], list[tuple[int, int, int]], bool]]:
+        """``(entity, values, legend names, colours, step)`` of each plotted series entity."""
         joint_colors = [_joint_color(i) for i in range(len(self.names))]
-        self._scalars("joints/q", index, record.q[a:b], names=self.names, colors=joint_colors)
-        self._scalars("measures/r", index, record.r[a:b], names=[f"r {j}" for j in self.names], colors=joint_colors)
-        self._scalars("measures/w", index, record.w[a:b], names=["w"], colors=[(31, 119, 180)])
-        self._scalars("measures/min_r", index, record.min_r[a:b], names=["min r"], colors=[(214, 39, 40)])
-        self._scalars("tracking/position_error", index, record.pos_err[a:b], names=["position error (m)"],
-                      colors=[(44, 160, 44)])
+        out = [
+            ("joints/q", record.q[a:b], list(self.names), joint_colors, False),
+            ("measures/r", record.r[a:b], [f"r {j}" for j in self.names], joint_colors, False),
+            ("measures/w", record.w[a:b], ["w"], [(31, 119, 180)], False),
+            ("measures/min_r", record.min_r[a:b], ["min r"], [(214, 39, 40)], False),
+            ("tracking/position_error", record.pos_err[a:b], ["position error (m)"], [(44, 160, 44)], False),
+        ]
         ori = _f64(record.ori_err[a:b])
         if self.has_ori and np.any(np.isfinite(ori)) or "tracking/orientation_error" in self._styled:
-            self._scalars("tracking/orientation_error", index, ori, names=["orientation error (rad)"],
-                          colors=[(148, 103, 189)])
-        self._scalars("controller/slack", index, record.slack[a:b], names=["slack (task relaxed)"],
-                      colors=[(255, 127, 14)], step=True)
+            out.append(("tracking/orientation_error", ori, ["orientation error (rad)"], [(148, 103, 189)], False))
+        out.append(("controller/slack", record.slack[a:b], ["slack (task relaxed)"], [(255, 127, 14)], True))
+        return out
+
+    def _send_series(self, record: RunTrace, a: int, b: int, index: cols.TimeIndex) -> None:
+        """Each plot's series: one entity per quantity (``values`` ``(T,)``, or ``(T, k)`` for
+        ``k`` series, one legend entry each: ``names[i]`` in ``colors[i]``)."""
+        series = self._series(record, a, b)
+        columns = cols.many_scalars([values for _, values, _, _, _ in series])
+        for (entity, _, names, colors, step), entity_columns in zip(series, columns):
+            self._style(entity, ("series", tuple(names), tuple(colors), step), lambda: rr.SeriesLines(
+                names=names, colors=colors, widths=[1.5] * len(names),
+                interpolation_mode=rr.components.InterpolationMode.StepAfter if step else None))
+            self._send(entity, index, entity_columns)
 
     # ------------------------------------------------------------------ end
     def finish(self, *, complete: bool, steps: int) -> None:

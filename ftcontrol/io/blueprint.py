@@ -20,10 +20,10 @@ import rerun as rr
 import rerun.blueprint as rrb
 from numpy.typing import NDArray
 
-from ftcontrol.io.rerun_columns import TimeIndex, scalars, static_batches
+from ftcontrol.io.rerun_columns import TimeIndex, scalars, sender, static_batches
 
-__all__ = ["MARK_ENTITY_PATHS", "PLOTS", "TIMELINE", "BlueprintSender", "Framing", "frame_points", "make_blueprint",
-           "send_failure_marks", "time_column"]
+__all__ = ["MARK_ENTITY_PATHS", "PLOTS", "TIMELINE", "Framing", "eye_controls", "frame_points", "make_blueprint",
+           "send_failure_marks", "spatial3d_view"]
 
 TIMELINE = "sim_time"
 """Name of the (duration) timeline holding simulated time in seconds."""
@@ -51,11 +51,6 @@ MARK_ENTITY_PATHS: dict[str, str] = {
 
 _LOCK_COLOR = (230, 20, 20)
 _DETECT_COLOR = (255, 150, 40)
-
-
-def time_column(times: NDArray[np.float64]) -> rr.TimeColumn:
-    """The :data:`TIMELINE` index column of ``times`` (s) for ``send_columns``."""
-    return rr.TimeColumn(TIMELINE, duration=np.asarray(times, dtype=np.float64))
 
 
 class Framing(NamedTuple):
@@ -128,7 +123,7 @@ def make_blueprint(*, has_orientation: bool = True, framing: Framing | None = No
     )
     return rrb.Blueprint(
         rrb.Horizontal(
-            rrb.Spatial3DView(origin="/world", name="arm", eye_controls=_eye(framing)),
+            rrb.Spatial3DView(origin="/world", name="arm", eye_controls=eye_controls(framing)),
             plots,
             column_shares=[3, 2],
         ),
@@ -139,84 +134,22 @@ def make_blueprint(*, has_orientation: bool = True, framing: Framing | None = No
     )
 
 
-def _eye(framing: Framing | None) -> rrb.EyeControls3D | None:
+def eye_controls(framing: Framing | None) -> rrb.EyeControls3D | None:
+    """The 3D view's camera of ``framing`` (None: Rerun's default)."""
     if framing is None:
         return None
     return rrb.EyeControls3D(position=framing.position, look_target=framing.look_target, eye_up=framing.eye_up)
 
 
-def _spatial3d_view(item: object) -> rrb.Spatial3DView | None:
+def spatial3d_view(item: object) -> rrb.Spatial3DView | None:
     """The (first) 3D view of a blueprint or container."""
     if isinstance(item, rrb.Spatial3DView):
         return item
     for child in getattr(getattr(item, "root_container", item), "contents", None) or ():
-        found = _spatial3d_view(child)
+        found = spatial3d_view(child)
         if found is not None:
             return found
     return None
-
-
-class BlueprintSender:
-    """Sends a recording's blueprint (:func:`make_blueprint`), then re-frames its 3D camera.
-
-    :meth:`send` sends the whole blueprint; each :meth:`reframe` adds the new camera to the
-    same blueprint (an ``EyeControls3D`` at a later blueprint time) instead of sending a whole
-    new one, which costs far less to build and to close the recording with. That goes
-    through the SDK's blueprint stream (``rerun_bindings.new_blueprint``, the function
-    ``rr.send_blueprint`` is built on); if this SDK has none, every call sends a whole
-    blueprint with ``RecordingStream.send_blueprint``.
-    """
-
-    def __init__(self, rec: rr.RecordingStream, application_id: str, *, has_orientation: bool) -> None:
-        self.rec, self.application_id, self.has_orientation = rec, application_id, has_orientation
-        self._stream: rr.RecordingStream | None = None
-        self._view: rrb.Spatial3DView | None = None
-        self._time = 0
-        self.sent = False
-
-    def send(self, framing: Framing | None) -> None:
-        """The whole blueprint, its 3D camera on ``framing``."""
-        blueprint = make_blueprint(has_orientation=self.has_orientation, framing=framing)
-        view = _spatial3d_view(blueprint)
-        self.sent = True
-        try:
-            import rerun_bindings
-            from rerun.recording_stream import RecordingStream
-
-            stream = RecordingStream._from_native(rerun_bindings.new_blueprint(
-                application_id=self.application_id, make_default=False, make_thread_default=False, default_enabled=True))
-            stream.set_time("blueprint", sequence=0)
-            blueprint._log_to_stream(stream)
-            self._forward(stream)
-            self._stream, self._view, self._time = stream, view, 0
-        except (ImportError, AttributeError, TypeError):  # not this SDK's internals: the public call
-            self._stream = self._view = None
-            self.rec.send_blueprint(blueprint, make_active=True, make_default=True)
-
-    def reframe(self, framing: Framing | None) -> None:
-        """Point the 3D camera at ``framing`` (None: keep it), or :meth:`send` the blueprint
-        if it was not sent yet."""
-        if not self.sent:
-            self.send(framing)
-            return
-        if framing is None:
-            return
-        if self._stream is None or self._view is None:
-            self.send(framing)
-            return
-        self._time += 1
-        self._stream.set_time("blueprint", sequence=self._time)
-        self._stream.log(f"{self._view.blueprint_path()}/EyeControls3D", _eye(framing))
-        self._forward(self._stream)
-
-    def _forward(self, stream: rr.RecordingStream) -> None:
-        import rerun_bindings
-
-        rerun_bindings.send_blueprint(stream.memory_recording().storage, True, True, recording=self.rec.to_native())
-
-    def close(self) -> None:
-        """Drop the blueprint stream (after the last :meth:`reframe`)."""
-        self._stream = self._view = None
 
 
 def _span(values: Sequence[NDArray[np.float64]]) -> tuple[float, float]:
@@ -245,6 +178,7 @@ def send_failure_marks(
         spans: for each plot key, the arrays it shows (the mark spans their finite range;
             ``r`` and ``slack`` always span ``[0, 1]``).
     """
+    send = sender(rec)
     for plot in PLOTS:
         lo, hi = (0.0, 1.0) if plot in ("r", "slack") else _span(spans.get(plot, ()))
         for joint, t_fail, t_det in failures:
@@ -256,4 +190,4 @@ def send_failure_marks(
                 name = f"{joint} {what}"
                 rec.log(entity, static_batches(("mark", name, color), lambda: rr.SeriesLines(
                     names=name, colors=[color], widths=1.5, aggregation_policy="minmax")), static=True)
-                rec.send_columns(entity, indexes=[TimeIndex(TIMELINE, [tm, tm])], columns=scalars([lo, hi]))
+                send(entity, TimeIndex(TIMELINE, [tm, tm]), scalars([lo, hi]))

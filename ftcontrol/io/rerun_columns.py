@@ -14,10 +14,10 @@ than the data, twice over:
 
 The functions here build the same Arrow arrays (same component descriptors, same Arrow
 types, taken from the SDK once, same float32 / nanosecond conversions) in a few numpy and
-pyarrow calls, copied into buffers allocated by Arrow (released without the GIL), and
-wrap them in the ``ComponentColumn`` / ``TimeColumnLike`` interfaces ``send_columns``
-takes. ``tests/io/test_recording_columns.py`` checks that each produces exactly what the
-SDK's builder produces.
+pyarrow calls, copied into buffers allocated by Arrow (released without the GIL), as
+``{descriptor: list array}`` components, and :func:`sender` hands them to the native call
+``send_columns`` ends in. ``tests/io/test_recording_columns.py`` checks that each produces
+exactly what the SDK's builder produces.
 """
 
 from __future__ import annotations
@@ -32,8 +32,8 @@ import pyarrow as pa
 import rerun as rr
 from numpy.typing import ArrayLike
 
-__all__ = ["Send", "TimeIndex", "many_scalars", "many_transforms3d", "owned_array", "points3d", "scalars", "sender",
-           "static_batches", "strips3d", "transforms3d"]
+__all__ = ["Components", "Send", "TimeIndex", "columns_of", "many_scalars", "many_transforms3d", "owned_array",
+           "points3d", "scalars", "sender", "static_batches", "strips3d", "transforms3d"]
 
 
 def owned_array(values: ArrayLike, dtype: Any, arrow_type: pa.DataType) -> pa.Array:
@@ -70,23 +70,26 @@ class _Column(rr.ComponentColumn):
         return self._array
 
 
-Send = Callable[[str, "TimeIndex", list[Any]], None]
-"""``send(entity, index, columns)``: one chunk of columns at ``entity`` (see :func:`sender`)."""
+Components = dict[Any, pa.Array]
+"""A chunk's component columns: descriptor -> Arrow list array (one list per row)."""
+
+Send = Callable[[str, "TimeIndex", Components], None]
+"""``send(entity, index, components)``: one chunk of columns at ``entity`` (see :func:`sender`)."""
 
 
 def sender(rec: rr.RecordingStream) -> Send:
-    """``rec.send_columns(entity, indexes=[index], columns=columns)`` without the SDK's
-    per-call Python argument handling: the native call that method ends in
+    """``rec.send_columns(entity, indexes=[index], columns=...)`` of ready components without
+    the SDK's per-call Python argument handling: the native call that method ends in
     (``rerun_bindings.send_arrow_chunk``), or the method itself if this SDK has none."""
     try:
         from rerun_bindings import send_arrow_chunk
 
         native = rec.to_native()
     except (ImportError, AttributeError):  # pragma: no cover - another SDK layout
-        return lambda entity, index, columns: rec.send_columns(entity, indexes=[index], columns=columns)
+        return lambda entity, index, components: rec.send_columns(
+            entity, indexes=[index], columns=[_Column(d, a) for d, a in components.items()])
 
-    def send(entity: str, index: TimeIndex, columns: list[Any]) -> None:
-        components = {c.component_descriptor(): c.as_arrow_array() for c in columns}
+    def send(entity: str, index: TimeIndex, components: Components) -> None:
         send_arrow_chunk(entity, timelines={index.timeline: index.array}, components=components, recording=native)
 
     return send
@@ -146,57 +149,68 @@ def _fixed(values: ArrayLike, dtype: pa.DataType) -> pa.Array:
     return pa.FixedSizeListArray.from_arrays(owned_array(values, np.float32, pa.float32()), type=dtype)
 
 
-def _column(kind: str, values: pa.Array, rows: int, per_row: int = 1) -> _Column:
-    return _Column(_descriptors()[kind], pa.ListArray.from_arrays(_offsets(rows, per_row), values))
+def _lists(values: pa.Array, rows: int, per_row: int = 1) -> pa.Array:
+    return pa.ListArray.from_arrays(_offsets(rows, per_row), values)
 
 
-def scalars(values: ArrayLike) -> list[rr.ComponentColumn]:
+def scalars(values: ArrayLike) -> Components:
     """``Scalars`` column: one value per row for ``(T,)``, ``k`` values per row (one per
     series) for ``(T, k)``; float64, NaN kept."""
     return many_scalars([values])[0]
 
 
-def many_scalars(blocks: list[ArrayLike]) -> list[list[rr.ComponentColumn]]:
-    """:func:`scalars` of several entities with the same rows at once (one buffer for all)."""
+def many_scalars(blocks: list[ArrayLike]) -> list[Components]:
+    """:func:`scalars` of several entities with the same rows at once: one buffer for all,
+    one list array per number of series, each entity's column a slice of it."""
     arrays = [np.asarray(b, dtype=np.float64) for b in blocks]
     rows = arrays[0].shape[0]
     widths = [1 if a.ndim == 1 else a.shape[1] for a in arrays]
-    ends = np.cumsum([0, *(rows * w for w in widths)])
+    order = sorted(range(len(arrays)), key=lambda i: widths[i])  # grouped by width
+    sizes = [rows * widths[i] for i in order]
+    ends = np.cumsum([0, *sizes])
     buf = pa.allocate_buffer(int(ends[-1]) * 8)
     flat = np.frombuffer(buf, dtype=np.float64)
-    for a, lo, hi in zip(arrays, ends[:-1], ends[1:]):
-        flat[lo:hi] = a.reshape(-1)
+    for i, lo, hi in zip(order, ends[:-1], ends[1:]):
+        flat[lo:hi] = arrays[i].reshape(-1)
     values = pa.Array.from_buffers(pa.float64(), int(ends[-1]), [None, buf])
-    return [[_column("scalars", values.slice(int(lo), int(hi - lo)), rows, w)] for w, lo, hi in zip(widths, ends[:-1], ends[1:])]
+    desc = _descriptors()["scalars"]
+    out: list[Components] = [{} for _ in arrays]
+    pos = 0
+    while pos < len(order):
+        w = widths[order[pos]]
+        group = [i for i in order[pos:] if widths[i] == w]
+        lo = int(ends[pos])
+        lists = _lists(values.slice(lo, len(group) * rows * w), len(group) * rows, w)
+        for j, i in enumerate(group):
+            out[i] = {desc: lists.slice(j * rows, rows)}
+        pos += len(group)
+    return out
 
 
-def points3d(positions: ArrayLike) -> list[rr.ComponentColumn]:
+def points3d(positions: ArrayLike) -> Components:
     """``Points3D`` positions column: one point per row (``(T, 3)``, float32)."""
     p = np.asarray(positions)
-    return [_column("positions", _fixed(p, _types()["vec3"]), p.shape[0])]
+    return {_descriptors()["positions"]: _lists(_fixed(p, _types()["vec3"]), p.shape[0])}
 
 
-def transforms3d(translation: ArrayLike, quaternion_xyzw: ArrayLike) -> list[rr.ComponentColumn]:
+def transforms3d(translation: ArrayLike, quaternion_xyzw: ArrayLike) -> Components:
     """``Transform3D`` columns: translation ``(T, 3)`` and quaternion ``(T, 4)`` (xyzw)."""
     return many_transforms3d(np.asarray(translation)[None], np.asarray(quaternion_xyzw)[None])[0]
 
 
-def many_transforms3d(translations: ArrayLike, quaternions_xyzw: ArrayLike) -> list[list[rr.ComponentColumn]]:
+def many_transforms3d(translations: ArrayLike, quaternions_xyzw: ArrayLike) -> list[Components]:
     """:func:`transforms3d` of ``m`` entities at once (``(m, T, 3)`` and ``(m, T, 4)``): one
-    buffer per component for all of them, each entity's column a slice of it."""
+    list array per component for all of them, each entity's column a slice of it."""
     tr, qu = np.asarray(translations), np.asarray(quaternions_xyzw)
     m, rows = tr.shape[0], tr.shape[1]
     types, desc = _types(), _descriptors()
-    offsets = _offsets(rows, 1)
-    all_tr, all_qu = _fixed(tr, types["translation"]), _fixed(qu, types["quat"])
-    return [
-        [_Column(desc["translation"], pa.ListArray.from_arrays(offsets, all_tr.slice(i * rows, rows))),
-         _Column(desc["quaternion"], pa.ListArray.from_arrays(offsets, all_qu.slice(i * rows, rows)))]
-        for i in range(m)
-    ]
+    all_tr = _lists(_fixed(tr, types["translation"]), m * rows)
+    all_qu = _lists(_fixed(qu, types["quat"]), m * rows)
+    d_tr, d_qu = desc["translation"], desc["quaternion"]
+    return [{d_tr: all_tr.slice(i * rows, rows), d_qu: all_qu.slice(i * rows, rows)} for i in range(m)]
 
 
-def strips3d(points: ArrayLike, lengths: ArrayLike) -> list[rr.ComponentColumn]:
+def strips3d(points: ArrayLike, lengths: ArrayLike) -> Components:
     """``LineStrips3D`` strips column: one strip per row, the rows' strips concatenated in
     ``points`` (``(P, 3)``), row ``i`` holding the next ``lengths[i]`` points."""
     n = np.asarray(lengths, dtype=np.int32).reshape(-1)
@@ -205,7 +219,12 @@ def strips3d(points: ArrayLike, lengths: ArrayLike) -> list[rr.ComponentColumn]:
     types = _types()
     strips = pa.ListArray.from_arrays(owned_array(strip_offsets, np.int32, pa.int32()), _fixed(points, types["vec3"]),
                                       type=types["strip"])
-    return [_column("strips", strips, n.size)]
+    return {_descriptors()["strips"]: _lists(strips, n.size)}
+
+
+def columns_of(columns: Any) -> Components:
+    """The components of SDK columns (``rr.TextLog.columns(...)`` and the like)."""
+    return {c.component_descriptor(): c.as_arrow_array() for c in columns}
 
 
 _STATIC: OrderedDict[Hashable, list[Any]] = OrderedDict()

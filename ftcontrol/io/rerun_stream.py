@@ -30,7 +30,8 @@ from numpy.typing import NDArray
 
 from ftcontrol.core.kinematics import ArmKinematics
 from ftcontrol.io import rerun_columns as cols
-from ftcontrol.io.blueprint import TIMELINE, BlueprintSender, frame_points, send_failure_marks
+from ftcontrol.io.blueprint import TIMELINE, frame_points, send_failure_marks
+from ftcontrol.io.rerun_view import BlueprintSender
 from ftcontrol.io.rerun_arm import (
     body_entities, framing_points, label_style, moving_bodies, replay_kinematics, send_model_geometry,
 )
@@ -144,7 +145,9 @@ class RecordingStreamer:
         self._styled: set[str] = set()
         self._events_sent: set[tuple[str, str]] = set()
         self._last_time: float | None = None
-        self.rec = rr.RecordingStream(APPLICATION_ID)
+        # the batcher writes what was sent within 8 ms (not 200): a chunk reaches the file while
+        # the next one is simulated without a flush call of its own
+        self.rec = rr.RecordingStream(APPLICATION_ID, batcher_config=rr.ChunkBatcherConfig.LOW_LATENCY())
         self.rec.set_log_tick_enabled(False)
         self.rec.set_log_time_enabled(False)
         sinks: list[Any] = []
@@ -249,8 +252,8 @@ class RecordingStreamer:
         """Send rows ``[start, stop)`` of ``record`` (and the failure events known so far)."""
         if stop <= start:
             return
-        # the previous chunk's write started a chunk of simulation ago: wait until it is on disk
-        # (a kill loses at most the chunk being written), then encode this one
+        # the previous chunk's write started a chunk of simulation ago (the batcher's tick): wait
+        # until it is on disk (a kill loses at most the chunk being written), then send this one
         self._flush(self.flush_timeout)
         t = _f64(record.t)
         first = start == 0 or self._last_time is None
@@ -271,7 +274,6 @@ class RecordingStreamer:
         self._send_series(record, start, stop, index)
         self._last_time = float(tc[-1])
         self.sent = stop
-        self._flush(0.0)  # start writing this chunk in the background
 
     def _rows_index(self, tc: FloatArray, index: cols.TimeIndex, rows: NDArray[np.int64] | None) -> cols.TimeIndex:
         """The time index of ``rows`` of the chunk (the shared one for every row: None)."""
@@ -375,7 +377,7 @@ class RecordingStreamer:
     def _send_events(self, times: list[float], texts: list[str], levels: list[str]) -> None:
         if times:
             order = np.argsort(np.asarray(times), kind="stable")
-            self._send("events", cols.TimeIndex(TIMELINE, np.asarray(times)[order]), list(rr.TextLog.columns(
+            self._send("events", cols.TimeIndex(TIMELINE, np.asarray(times)[order]), cols.columns_of(rr.TextLog.columns(
                 text=[texts[i] for i in order], level=[levels[i] for i in order])))
 
     def _series(self, record: RunTrace, a: int, b: int) -> list[tuple[str, Any, list[str], list[tuple[int, int, int]], bool]]:

@@ -17,6 +17,7 @@ from rerun_loader_mjcf import MJCFLogger
 from ftcontrol.core.kinematics import ArmKinematics
 from ftcontrol.io.blueprint import TIMELINE
 from ftcontrol.io.rerun_cache import ChunkCache, array_digest
+from ftcontrol.io.rerun_replay import PoseReplay
 
 __all__ = [
     "ARM_ROOT", "GEOMETRY_CACHE", "Replay", "arm_body_ids", "body_entities", "framing_points", "geometry_key",
@@ -93,29 +94,14 @@ class Replay:
 
 
 def replay_kinematics(model: mujoco.MjModel, kinematics: ArmKinematics, q: FloatArray,
-                      data: mujoco.MjData | None = None) -> Replay:
-    """Forward kinematics of every finite row of ``q`` (other coordinates at ``qpos0``), in
-    ``data`` (a scratch :class:`mujoco.MjData` of ``model``; a new one if None)."""
+                      replay: PoseReplay | None = None) -> Replay:
+    """Forward kinematics of every finite row of ``q`` (other coordinates at ``qpos0``), with
+    ``replay`` (:class:`~ftcontrol.io.rerun_replay.PoseReplay` of the model and arm; a new one
+    if None)."""
     rows = np.flatnonzero(np.all(np.isfinite(q), axis=1)).astype(np.int64)
-    k, nbody = rows.size, model.nbody
-    joint_ids = np.asarray(kinematics.joint_ids)
-    xpos = np.empty((k, nbody, 3))
-    xquat = np.empty((k, nbody, 4))
-    xanchor = np.empty((k, model.njnt, 3))
-    data = mujoco.MjData(model) if data is None else data
-    data.qpos[:] = model.qpos0
-    ids = np.asarray(kinematics.qpos_ids)
-    contiguous = ids.size and np.array_equal(ids, np.arange(ids[0], ids[0] + ids.size))
-    qpos_ids: Any = slice(int(ids[0]), int(ids[0]) + ids.size) if contiguous else ids
-    qpos, d_xpos, d_xquat, d_xanchor = data.qpos, data.xpos, data.xquat, data.xanchor  # views, fetched once
-    kinematics_fn = mujoco.mj_kinematics
-    for out, row in enumerate(rows):
-        qpos[qpos_ids] = q[row]
-        kinematics_fn(model, data)
-        xpos[out] = d_xpos
-        xquat[out] = d_xquat
-        xanchor[out] = d_xanchor
-    return Replay(rows, xpos, xquat[:, :, [1, 2, 3, 0]], xanchor[:, joint_ids])
+    replay = PoseReplay(model, kinematics.qpos_ids) if replay is None else replay
+    xpos, xquat, xanchor = replay(q, rows)
+    return Replay(rows, xpos, xquat[:, :, [1, 2, 3, 0]], xanchor[:, np.asarray(kinematics.joint_ids)])
 
 
 def arm_body_ids(model: mujoco.MjModel, kinematics: ArmKinematics) -> list[int]:

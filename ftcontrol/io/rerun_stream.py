@@ -31,6 +31,7 @@ from numpy.typing import NDArray
 from ftcontrol.core.kinematics import ArmKinematics
 from ftcontrol.io import rerun_columns as cols
 from ftcontrol.io.blueprint import TIMELINE, frame_points, send_failure_marks
+from ftcontrol.io.rerun_replay import PoseReplay
 from ftcontrol.io.rerun_view import BlueprintSender
 from ftcontrol.io.rerun_arm import (
     body_entities, framing_points, label_style, moving_bodies, replay_kinematics, send_model_geometry,
@@ -163,7 +164,7 @@ class RecordingStreamer:
         self.path = path
         self._moving = moving_bodies(model, kinematics)
         self._moving_ids = np.flatnonzero(self._moving)
-        self._data = mujoco.MjData(model)  # the replay's (one per run: making one costs more than 50 replayed steps)
+        self._replay = PoseReplay(model, kinematics.qpos_ids)
         self._bodies: list[str] = []
         self._frame_pts: list[FloatArray] = []  # what the 3D camera must show (arm over the run, path)
         self._spans: dict[str, list[float]] = {}  # plot -> [min, max] of its finite data so far
@@ -193,7 +194,7 @@ class RecordingStreamer:
         rec = self.rec
         if self.geometry:
             self._bodies = send_model_geometry(rec, self.model, float(t[start]) if stop > start else 0.0)
-            replay = replay_kinematics(self.model, self.kin, _f64(record.q[start:start + 1]), self._data)
+            replay = replay_kinematics(self.model, self.kin, _f64(record.q[start:start + 1]), self._replay)
             for b, entity in enumerate(self._bodies):
                 if not self._moving[b] and replay.rows.size:
                     rec.log(entity, rr.Transform3D(translation=replay.xpos[0, b], quaternion=replay.xquat_xyzw[0, b]),
@@ -262,7 +263,7 @@ class RecordingStreamer:
             self._first_chunk(record, t, start, stop)
         tc = t[start:stop]
         index = cols.TimeIndex(TIMELINE, tc)  # shared by every entity with a row per step
-        replay = replay_kinematics(self.model, self.kin, _f64(record.q[start:stop]), self._data)
+        replay = replay_kinematics(self.model, self.kin, _f64(record.q[start:stop]), self._replay)
         self._frame_pts.append(framing_points(self.model, self.kin, replay, _f64(record.ee_pos[start:stop]), samples=8))
         if first:
             self._send_view()

@@ -304,9 +304,11 @@ class RecordingStreamer:
     def _segment_rows(self, chunk: int) -> None:
         """The trace's segment length ``B`` (rows), fixed with the first chunk: ``sqrt(T)``
         (at least 16), rounded up to a whole number of chunks when the run is streamed in
-        chunks no longer than ``4 sqrt(T)``, so that each chunk extends a single segment."""
+        chunks of at most ``max(4 sqrt(T), 256)`` rows, so that each chunk extends a single
+        segment (one entity to send per chunk; the trace data stays ``O(T B)``)."""
         b0 = max(16, int(math.ceil(math.sqrt(self.expected_steps))))
-        self.B = chunk * int(math.ceil(b0 / chunk)) if 0 < chunk < self.expected_steps and chunk <= 4 * b0 else b0
+        streamed = 0 < chunk < self.expected_steps and chunk <= max(4 * b0, 256)
+        self.B = chunk * int(math.ceil(b0 / chunk)) if streamed else b0
 
     def _send_trace(self, ee: FloatArray, t: FloatArray, start: int, stop: int) -> None:
         """The end-effector trace as a line strip growing with time, in segments.

@@ -15,7 +15,6 @@ from numpy.typing import NDArray
 from rerun_loader_mjcf import MJCFLogger
 
 from ftcontrol.core.kinematics import ArmKinematics
-from ftcontrol.io.blueprint import TIMELINE
 from ftcontrol.io.rerun_cache import ChunkCache, array_digest
 from ftcontrol.io.rerun_replay import PoseReplay
 
@@ -159,27 +158,25 @@ _GEOMETRY_FIELDS = (
 )
 
 
-def geometry_key(model: mujoco.MjModel, t0: float) -> bytes:
-    """Identifies the geometry :func:`send_model_geometry` logs for ``model`` at ``t0``: a
-    digest of every model array the loader reads (so an edited model is logged afresh)."""
-    parts: list[Any] = [getattr(model, f) for f in _GEOMETRY_FIELDS]
-    return array_digest([*parts, float(model.stat.extent), min(float(t0), 0.0)])
+def geometry_key(model: mujoco.MjModel) -> bytes:
+    """Identifies the geometry :func:`send_model_geometry` logs for ``model``: a digest of
+    every model array the loader reads (so an edited model is logged afresh)."""
+    return array_digest([*(getattr(model, f) for f in _GEOMETRY_FIELDS), float(model.stat.extent)])
 
 
-def send_model_geometry(rec: rr.RecordingStream, model: mujoco.MjModel, t0: float) -> list[str]:
-    """The arm's geometry (static, at the start time ``t0``); returns each body's entity path
-    (index = body id), for streaming the poses with :func:`moving_bodies`.
+def send_model_geometry(rec: rr.RecordingStream, model: mujoco.MjModel) -> list[str]:
+    """The arm's geometry (static); returns each body's entity path (index = body id), for
+    streaming the poses with :func:`moving_bodies`.
 
-    The geometry of a model is logged once per process (:data:`GEOMETRY_CACHE`); later
-    recordings of the same model get the same chunks, re-sent in one call."""
+    The geometry of a model is logged once per process (:data:`GEOMETRY_CACHE`), as one
+    static chunk per geom (the loader logs the primitives' shapes at the current time; they
+    do not change, and static they show at every time); later recordings of the same model
+    get the same chunks, re-sent in one call."""
 
     def log(stream: rr.RecordingStream) -> None:
-        # the loader logs primitive geoms (capsules, spheres, cylinders) as temporal data at
-        # the current time: put them at the start of the run
-        stream.set_time(TIMELINE, duration=min(float(t0), 0.0))
         _ArmGeometryLogger(model, entity_path_prefix=ARM_ROOT).log_model(recording=stream)
 
-    rr.send_chunks(GEOMETRY_CACHE.get(geometry_key(model, t0), log), recording=rec)
+    rr.send_chunks(GEOMETRY_CACHE.get(geometry_key(model), log, static=True), recording=rec)
     return body_entities(model)
 
 

@@ -6,7 +6,9 @@ its Arrow arrays are views of numpy arrays whose release, once Rerun's writer th
 written them, takes the GIL. :func:`recorded_chunks` logs such content once into a
 throwaway recording file and reads it back with the SDK's reader: the chunks then live in
 memory Rerun owns, and :func:`rerun.send_chunks` sends them to each new recording in one
-call (they take that recording's identity). :class:`ChunkCache` keeps the last few, by a
+call (they take that recording's identity). :func:`static_per_entity` folds what was
+logged for each entity into one static chunk: a recording's cost (to write, to index in
+the file's footer) grows with its number of chunks. :class:`ChunkCache` keeps the last few, by a
 key that identifies the content (:func:`array_digest` of everything it is built from).
 """
 
@@ -20,10 +22,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pyarrow as pa
 import rerun as rr
 from rerun.chunk import Chunk, RrdReader
 
-__all__ = ["ChunkCache", "array_digest", "recorded_chunks"]
+__all__ = ["ChunkCache", "array_digest", "recorded_chunks", "static_per_entity"]
 
 
 def array_digest(parts: Iterable[Any]) -> bytes:
@@ -40,6 +43,27 @@ def array_digest(parts: Iterable[Any]) -> bytes:
         else:
             h.update(f"v{type(p).__name__}{p!r}:".encode())
     return h.digest()
+
+
+def static_per_entity(chunks: Iterable[Chunk]) -> tuple[Chunk, ...]:
+    """One static chunk per entity holding every component ``chunks`` give it (each chunk
+    one row: static, or temporal at one time), in order of first appearance; a later chunk's
+    value of a component replaces an earlier one's, as for static data."""
+    by_entity: dict[str, dict[str, tuple[pa.Field, pa.Array]]] = {}
+    for chunk in chunks:
+        if chunk.num_rows != 1:
+            raise ValueError(f"{chunk.entity_path}: {chunk.num_rows} rows, expected one")
+        batch = chunk.to_record_batch()
+        columns = by_entity.setdefault(chunk.entity_path, {})
+        for field, array in zip(batch.schema, batch.columns):
+            if (field.metadata or {}).get(b"rerun:kind") == b"data":
+                columns[field.name] = (field, array)
+    out: list[Chunk] = []
+    for entity, columns in by_entity.items():
+        fields = [f for f, _ in columns.values()]
+        batch = pa.RecordBatch.from_arrays([a for _, a in columns.values()], schema=pa.schema(fields))
+        out += Chunk.from_record_batch(batch, index=None, entity_path=entity)
+    return tuple(out)
 
 
 def recorded_chunks(log: Callable[[rr.RecordingStream], None]) -> tuple[Chunk, ...]:
@@ -65,12 +89,15 @@ class ChunkCache:
         self.size = size
         self._items: OrderedDict[bytes, tuple[Chunk, ...]] = OrderedDict()
 
-    def get(self, key: bytes, log: Callable[[rr.RecordingStream], None]) -> tuple[Chunk, ...]:
-        """The chunks of ``key``, built with :func:`recorded_chunks` of ``log`` if missing."""
+    def get(self, key: bytes, log: Callable[[rr.RecordingStream], None], *, static: bool = False) -> tuple[Chunk, ...]:
+        """The chunks of ``key``, built with :func:`recorded_chunks` of ``log`` if missing
+        (and made :func:`static_per_entity` if ``static``)."""
         if key in self._items:
             self._items.move_to_end(key)
             return self._items[key]
         chunks = recorded_chunks(log)
+        if static:
+            chunks = static_per_entity(chunks)
         self._items[key] = chunks
         while len(self._items) > self.size:
             self._items.popitem(last=False)

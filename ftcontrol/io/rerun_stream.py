@@ -193,7 +193,7 @@ class RecordingStreamer:
         """Geometry, static bodies and target path (once, with the first rows)."""
         rec = self.rec
         if self.geometry:
-            self._bodies = send_model_geometry(rec, self.model, float(t[start]) if stop > start else 0.0)
+            self._bodies = send_model_geometry(rec, self.model)
             replay = replay_kinematics(self.model, self.kin, _f64(record.q[start:start + 1]), self._replay)
             for b, entity in enumerate(self._bodies):
                 if not self._moving[b] and replay.rows.size:

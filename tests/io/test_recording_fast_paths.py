@@ -181,9 +181,14 @@ def test_geometry_cache_reuses_and_refreshes(tmp_path: Path) -> None:
     assert len(rerun_arm.GEOMETRY_CACHE) == 1  # the same chunks again
     geometry = _geometry(first)
     assert geometry and geometry == _geometry(second)
+    # one static chunk per geom entity, with everything the loader logged for it
+    geoms = {e: c for e, c in chunks_by_entity(first).items() if e.startswith("world/arm/visual_geometries/")}
+    assert all(len(c) == 1 and c[0].is_static for c in geoms.values())
+    names = {n.split(":")[0] for c in geoms.values() for n in c[0].to_record_batch().schema.names}
+    assert {"CoordinateFrame", "InstancePoses3D", "Capsules3D", "Mesh3D"} <= names
     edited = mujoco.MjModel.from_xml_path(str(mpath))
     edited.geom_rgba[1] = [0.0, 1.0, 0.0, 1.0]
-    assert rerun_arm.geometry_key(edited, 0.0) != rerun_arm.geometry_key(model, 0.0)
+    assert rerun_arm.geometry_key(edited) != rerun_arm.geometry_key(model)
     third = write_recording(tmp_path / "c.rrd", **{**kw, "model": edited})
     assert len(rerun_arm.GEOMETRY_CACHE) == 2 and _geometry(third) != geometry
 

@@ -119,11 +119,11 @@ def arm_body_ids(model: mujoco.MjModel, kinematics: ArmKinematics) -> list[int]:
 
 
 def framing_points(model: mujoco.MjModel, kinematics: ArmKinematics, replay: Replay, *extra: FloatArray,
-                   samples: int = 50) -> FloatArray:
+                   samples: int = 50, body_ids: list[int] | None = None) -> FloatArray:
     """``(N, 3)`` points the 3D view must show: the arm's body origins and joint anchors at up
     to ``samples`` rows of the run (evenly spaced), the base, and ``extra`` points (the
-    target path, the end-effector trace)."""
-    ids = arm_body_ids(model, kinematics)
+    target path, the end-effector trace); ``body_ids``: :func:`arm_body_ids` if known."""
+    ids = arm_body_ids(model, kinematics) if body_ids is None else body_ids
     k = replay.rows.size
     sel = np.unique(np.linspace(0, k - 1, min(samples, k)).round().astype(int)) if k else np.empty(0, dtype=int)
     pts = [replay.xpos[sel][:, ids].reshape(-1, 3), replay.xanchor[sel].reshape(-1, 3)]

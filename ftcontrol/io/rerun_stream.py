@@ -34,7 +34,7 @@ from ftcontrol.io.blueprint import TIMELINE, frame_points, send_failure_marks
 from ftcontrol.io.rerun_replay import PoseReplay
 from ftcontrol.io.rerun_view import BlueprintSender
 from ftcontrol.io.rerun_arm import (
-    body_entities, framing_points, label_style, moving_bodies, replay_kinematics, send_model_geometry,
+    arm_body_ids, body_entities, framing_points, label_style, moving_bodies, replay_kinematics, send_model_geometry,
 )
 from ftcontrol.sim.trace import FailureEvent, RunTrace
 
@@ -164,10 +164,11 @@ class RecordingStreamer:
         self.path = path
         self._moving = moving_bodies(model, kinematics)
         self._moving_ids = np.flatnonzero(self._moving)
+        self._arm_ids = arm_body_ids(model, kinematics)
         self._replay = PoseReplay(model, kinematics.qpos_ids)
         self._bodies: list[str] = []
         self._frame_pts: list[FloatArray] = []  # what the 3D camera must show (arm over the run, path)
-        self._spans: dict[str, list[float]] = {}  # plot -> [min, max] of its finite data so far
+        self._record: RunTrace | None = None  # the trace sent (its rows [0, sent)), for the marks' spans
         self._failures: dict[str, tuple[float, float]] = {}  # joint -> (failure, detection) time
         self._view = BlueprintSender(self.rec, APPLICATION_ID, has_orientation=self.has_ori)
         self._send = cols.sender(self.rec)
@@ -216,20 +217,14 @@ class RecordingStreamer:
         pts = np.concatenate(self._frame_pts, axis=0) if self._frame_pts else np.empty((0, 3))
         self._view.reframe(frame_points(pts))
 
-    def _update_spans(self, record: RunTrace, a: int, b: int) -> None:
-        for plot, arrays in (("w", (record.w, record.min_r)), ("tracking", (record.pos_err, record.ori_err)), ("q", (record.q,))):
-            for arr in arrays:
-                v = _f64(arr[a:b])
-                v = v[np.isfinite(v)]
-                if v.size:
-                    lo, hi = self._spans.get(plot, [math.inf, -math.inf])
-                    self._spans[plot] = [min(lo, float(v.min())), max(hi, float(v.max()))]
-
     def _send_marks(self) -> None:
-        """Vertical failure marks (lock, and detection when later) on every time-series plot."""
-        if self._failures:
+        """Vertical failure marks (lock, and detection when later) on every time-series plot,
+        each spanning its plot's data of the rows sent."""
+        rec, n = self._record, self.sent
+        if self._failures and rec is not None:
             fails = [(j, t, d) for j, (t, d) in sorted(self._failures.items(), key=lambda x: x[1])]
-            send_failure_marks(self.rec, fails, {k: [np.asarray(v)] for k, v in self._spans.items()})
+            spans = {"w": [rec.w[:n], rec.min_r[:n]], "tracking": [rec.pos_err[:n], rec.ori_err[:n]], "q": [rec.q[:n]]}
+            send_failure_marks(self.rec, fails, spans)
 
     def _flush(self, timeout: float) -> None:
         """Flush the sinks; a dead file writer (a full disk) becomes a :class:`RecordingWriteError`."""
@@ -264,10 +259,10 @@ class RecordingStreamer:
         tc = t[start:stop]
         index = cols.TimeIndex(TIMELINE, tc)  # shared by every entity with a row per step
         replay = replay_kinematics(self.model, self.kin, _f64(record.q[start:stop]), self._replay)
-        self._frame_pts.append(framing_points(self.model, self.kin, replay, _f64(record.ee_pos[start:stop]), samples=8))
+        self._frame_pts.append(framing_points(self.model, self.kin, replay, _f64(record.ee_pos[start:stop]), samples=8,
+                                              body_ids=self._arm_ids))
         if first:
             self._send_view()
-        self._update_spans(record, start, stop)
         if self.geometry:
             self._send_bodies(replay, tc, index)
         self._send_points(record, start, stop, tc, index)
@@ -275,6 +270,7 @@ class RecordingStreamer:
         self._send_series(record, start, stop, index)
         self._last_time = float(tc[-1])
         self.sent = stop
+        self._record = record
 
     def _rows_index(self, tc: FloatArray, index: cols.TimeIndex, rows: NDArray[np.int64] | None) -> cols.TimeIndex:
         """The time index of ``rows`` of the chunk (the shared one for every row: None)."""

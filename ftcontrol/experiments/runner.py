@@ -138,9 +138,11 @@ def run_scenario(
                 atomic_write_json(summary_path, {**summary, "error": f"{type(exc).__name__}: {exc}"})
         raise
     with deferred():
-        _close_streamer(streamer, sim, out_dir, rec, complete=sim.complete)
+        # the recording's file is completed in the background while the summary is computed
+        placed = _close_streamer(streamer, sim, out_dir, rec, complete=sim.complete, wait=False)
         rec = rec.trim()
         summary = summary_of(sim, rec)
+        placed()
         if summary_path is not None:
             atomic_write_json(summary_path, summary)
     rrd_path = out_dir / RRD_NAME if (streamer is not None and out_dir is not None and log) else None
@@ -206,16 +208,29 @@ def _open_streamer(
     )
 
 
-def _close_streamer(streamer: Any, sim: Simulation, out_dir: Path | None, rec: RunTrace, *, complete: bool) -> None:
-    """Send the rows not streamed yet, the closing properties; rename the file into place."""
+def _close_streamer(
+    streamer: Any, sim: Simulation, out_dir: Path | None, rec: RunTrace, *, complete: bool, wait: bool = True,
+) -> Callable[[], None]:
+    """Send the rows not streamed yet, the closing properties; rename the file into place.
+
+    With ``wait=False`` the file is completed in the background: the returned function
+    waits for it and renames it (with ``wait=True`` that is done already; it does nothing)."""
     if streamer is None:
-        return
+        return lambda: None
     try:
         streamer.send(rec, streamer.sent, rec.size, rec.failures)
     finally:
-        streamer.finish(complete=complete, steps=rec.size)
-    if out_dir is not None and (out_dir / PARTIAL_RRD_NAME).exists():
-        os.replace(out_dir / PARTIAL_RRD_NAME, out_dir / RRD_NAME)
+        streamer.finish(complete=complete, steps=rec.size, wait=wait)
+
+    def place() -> None:
+        streamer.wait()
+        if out_dir is not None and (out_dir / PARTIAL_RRD_NAME).exists():
+            os.replace(out_dir / PARTIAL_RRD_NAME, out_dir / RRD_NAME)
+
+    if wait:
+        place()
+        return lambda: None
+    return place
 
 
 def _print_err(msg: str) -> None:

@@ -19,6 +19,7 @@ a streamed and a batch recording hold the same data.
 from __future__ import annotations
 
 import math
+import threading
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -32,13 +33,15 @@ from ftcontrol.core.kinematics import ArmKinematics
 from ftcontrol.io import rerun_columns as cols
 from ftcontrol.io.blueprint import TIMELINE, frame_points, send_failure_marks
 from ftcontrol.io.rerun_replay import PoseReplay
+from ftcontrol.io.rerun_trace import TRACE_STRIDE, segment_length, segment_rows
 from ftcontrol.io.rerun_view import BlueprintSender
 from ftcontrol.io.rerun_arm import (
     arm_body_ids, body_entities, framing_points, label_style, moving_bodies, replay_kinematics, send_model_geometry,
 )
 from ftcontrol.sim.trace import FailureEvent, RunTrace
 
-__all__ = ["APPLICATION_ID", "INCOMPLETE_MESSAGE", "RecordingStreamer", "RecordingWriteError", "detection_text", "failure_text"]
+__all__ = ["APPLICATION_ID", "INCOMPLETE_MESSAGE", "TRACE_STRIDE", "RecordingStreamer", "RecordingWriteError", "detection_text",
+           "failure_text"]
 
 FloatArray = NDArray[np.float64]
 
@@ -58,10 +61,6 @@ _TARGET_COLOR = (0, 200, 255)
 _TARGET_PATH_COLOR = (120, 200, 255)
 _TRACE_COLOR = (255, 170, 0)
 _FAILURE_COLOR = (230, 20, 20)
-
-
-TRACE_STRIDE = 5
-"""The end-effector trace is updated every this many control steps (20 Hz at 100 Hz)."""
 
 
 def failure_text(ev: FailureEvent, r_txt: str) -> str:
@@ -138,7 +137,7 @@ class RecordingStreamer:
         self.model_path = model_path
         self.path_points = target_path_points
         self.expected_steps = max(expected_steps, 1)
-        self.B = max(16, int(math.ceil(math.sqrt(self.expected_steps))))  # trace segment rows (see _send_trace)
+        self.B = segment_length(self.expected_steps, 0)  # trace segment rows, fixed with the first chunk
         reach = float(kinematics.reach)
         self.marker_radius = max(0.01, 0.012 * reach)
         self.failure_radius = max(0.08, 0.035 * reach)
@@ -171,6 +170,8 @@ class RecordingStreamer:
         self._record: RunTrace | None = None  # the trace sent (its rows [0, sent)), for the marks' spans
         self._failures: dict[str, tuple[float, float]] = {}  # joint -> (failure, detection) time
         self._view = BlueprintSender(self.rec, APPLICATION_ID, has_orientation=self.has_ori)
+        self._closing: threading.Thread | None = None
+        self._close_error: BaseException | None = None
         self._send = cols.sender(self.rec)
         self._header(recording_name)
 
@@ -254,7 +255,7 @@ class RecordingStreamer:
         t = _f64(record.t)
         first = start == 0 or self._last_time is None
         if first:
-            self._segment_rows(stop - start)
+            self.B = segment_length(self.expected_steps, stop - start)
             self._first_chunk(record, t, start, stop)
         tc = t[start:stop]
         index = cols.TimeIndex(TIMELINE, tc)  # shared by every entity with a row per step
@@ -297,51 +298,14 @@ class RecordingStreamer:
                 self._send(entity, self._rows_index(tc, index, ok), cols.points3d(pts if ok is None else pts[ok]))
         self._send_trace(_f64(record.ee_pos), _f64(record.t), start, stop)
 
-    def _segment_rows(self, chunk: int) -> None:
-        """The trace's segment length ``B`` (rows), fixed with the first chunk: ``sqrt(T)``
-        (at least 16), rounded up to a whole number of chunks when the run is streamed in
-        chunks of at most ``max(4 sqrt(T), 256)`` rows, so that each chunk extends a single
-        segment (one entity to send per chunk; the trace data stays ``O(T B)``)."""
-        b0 = max(16, int(math.ceil(math.sqrt(self.expected_steps))))
-        streamed = 0 < chunk < self.expected_steps and chunk <= max(4 * b0, 256)
-        self.B = chunk * int(math.ceil(b0 / chunk)) if streamed else b0
-
     def _send_trace(self, ee: FloatArray, t: FloatArray, start: int, stop: int) -> None:
-        """The end-effector trace as a line strip growing with time, in segments.
-
-        Row ``j`` belongs to segment ``k = j // B``; segment ``k`` starts at row
-        ``s = max(k B - 1, 0)`` (the last row of the previous segment, so that the segments
-        join), and at row ``j`` holds the (finite) points ``[s, j]``. The data sent is
-        ``O(T B / TRACE_STRIDE)`` instead of ``O(T^2)``, with ``B ~ sqrt(T)``.
-        """
-        B = self.B
-        rows = np.arange(start, stop)
-        # the strip grows every TRACE_STRIDE rows (and at each segment's and chunk's end): the
-        # viewer redraws it at a fraction of the control rate, and the data sent shrinks as much
-        rows = rows[(rows % TRACE_STRIDE == 0) | (rows % B == B - 1) | (rows == stop - 1)]
-        seg = rows // B
-        all_finite = bool(np.isfinite(ee[:stop]).all())
-        finite = None if all_finite else np.isfinite(ee[:stop]).all(axis=1)
-        for k in range(int(seg[0]), int(seg[-1]) + 1):
-            ends = rows[seg == k]
-            if not ends.size:
-                continue
-            base = max(k * B - 1, 0)
-            # the rows' strips end to end: row i holds the points base..ends[i], finite ones only
-            span = ends - base + 1
-            starts = np.zeros(span.size, dtype=np.int64)
-            np.cumsum(span[:-1], out=starts[1:])
-            idx = np.arange(int(span.sum())) - np.repeat(starts - base, span)
-            if finite is None:
-                lengths = span
-            else:
-                keep = finite[idx]
-                lengths = np.add.reduceat(keep.astype(np.int64), starts)
-                idx = idx[keep]
-            entity = f"world/traced_path/seg{k:04d}"
+        """The end-effector trace (:mod:`ftcontrol.io.rerun_trace`): one entity per segment."""
+        finite = None if np.isfinite(ee[:stop]).all() else np.isfinite(ee[:stop]).all(axis=1)
+        for seg in segment_rows(finite, start, stop, self.B):
+            entity = f"world/traced_path/seg{seg.segment:04d}"
             self._style(entity, ("trace",), lambda: rr.LineStrips3D.from_fields(colors=[_TRACE_COLOR],
                                                                              radii=rr.Radius.ui_points(2.0)))
-            self._send(entity, cols.TimeIndex(TIMELINE, t[ends]), cols.strips3d(ee[idx], lengths))
+            self._send(entity, cols.TimeIndex(TIMELINE, t[seg.ends]), cols.strips3d(ee[seg.points], seg.lengths))
 
     def _send_failures(self, events: Sequence[FailureEvent], replay: Any, tc: FloatArray) -> None:
         n, last = len(self.names), float(tc[-1])
@@ -407,8 +371,13 @@ class RecordingStreamer:
             self._send(entity, index, entity_columns)
 
     # ------------------------------------------------------------------ end
-    def finish(self, *, complete: bool, steps: int) -> None:
-        """Closing properties, the incomplete marker (if not ``complete``), flush, close."""
+    def finish(self, *, complete: bool, steps: int, wait: bool = True) -> None:
+        """Closing properties, the incomplete marker (if not ``complete``), flush, close.
+
+        With ``wait=False`` the last flush and the closing of the file (its footer) go on in
+        a thread while the caller carries on (the GIL is free while Rerun writes):
+        :meth:`wait` returns once the file is complete (and raises what writing it raised).
+        """
         try:
             self._properties(complete=complete, steps=steps)
             self._send_view()
@@ -416,8 +385,34 @@ class RecordingStreamer:
             if not complete:
                 self._send_events([self._last_time if self._last_time is not None else 0.0], [INCOMPLETE_MESSAGE],
                                   ["ERROR"])
+        except BaseException:
+            self._close_file()
+            raise
+        if wait:
+            self._close_file()
+        else:
+            self._closing = threading.Thread(target=self._close_in_thread, name="ftcontrol-recording-close")
+            self._closing.start()
+
+    def wait(self) -> None:
+        """Wait until the file written by ``finish(wait=False)`` is complete."""
+        if self._closing is not None:
+            self._closing.join()
+            self._closing = None
+        if self._close_error is not None:
+            error, self._close_error = self._close_error, None
+            raise error
+
+    def _close_in_thread(self) -> None:
+        try:
+            self._close_file()
+        except BaseException as exc:  # handed to wait()
+            self._close_error = exc
+
+    def _close_file(self) -> None:
+        try:
             if self.failed is None:
-                self.rec.flush(timeout_sec=self.flush_timeout)
+                self._flush(self.flush_timeout)
         finally:
             self._view.close()
             self.rec.disconnect()

@@ -32,6 +32,7 @@ from numpy.typing import NDArray
 from ftcontrol.core.kinematics import ArmKinematics
 from ftcontrol.io import rerun_columns as cols
 from ftcontrol.io.blueprint import TIMELINE, frame_points, send_failure_marks
+from ftcontrol.io.rerun_flush import BackgroundFlush
 from ftcontrol.io.rerun_replay import PoseReplay
 from ftcontrol.io.rerun_trace import TRACE_STRIDE, segment_length, segment_rows
 from ftcontrol.io.rerun_view import BlueprintSender
@@ -171,6 +172,7 @@ class RecordingStreamer:
         self._failures: dict[str, tuple[float, float]] = {}  # joint -> (failure, detection) time
         self._view = BlueprintSender(self.rec, APPLICATION_ID, has_orientation=self.has_ori)
         self._closing: threading.Thread | None = None
+        self._flusher = BackgroundFlush(lambda: self._flush(self.flush_timeout))
         self._close_error: BaseException | None = None
         self._send = cols.sender(self.rec)
         self._header(recording_name)
@@ -249,9 +251,9 @@ class RecordingStreamer:
         """Send rows ``[start, stop)`` of ``record`` (and the failure events known so far)."""
         if stop <= start:
             return
-        # the previous chunk's write started a chunk of simulation ago (the batcher's tick): wait
-        # until it is on disk (a kill loses at most the chunk being written), then send this one
-        self._flush(self.flush_timeout)
+        # the previous chunk's flush started a chunk of simulation ago: wait until it is done
+        # (on disk: a kill loses at most the chunk being written), then send this one
+        self._flusher.wait()
         t = _f64(record.t)
         first = start == 0 or self._last_time is None
         if first:
@@ -272,6 +274,7 @@ class RecordingStreamer:
         self._last_time = float(tc[-1])
         self.sent = stop
         self._record = record
+        self._flusher.start()  # written while the next chunk is simulated
 
     def _rows_index(self, tc: FloatArray, index: cols.TimeIndex, rows: NDArray[np.int64] | None) -> cols.TimeIndex:
         """The time index of ``rows`` of the chunk (the shared one for every row: None)."""
@@ -411,6 +414,7 @@ class RecordingStreamer:
 
     def _close_file(self) -> None:
         try:
+            self._flusher.close()
             if self.failed is None:
                 self._flush(self.flush_timeout)
         finally:
@@ -419,9 +423,4 @@ class RecordingStreamer:
 
     def close(self) -> None:
         """Flush what was sent and close the sinks (no closing properties)."""
-        try:
-            if self.failed is None:
-                self.rec.flush(timeout_sec=self.flush_timeout)
-        finally:
-            self._view.close()
-            self.rec.disconnect()
+        self._close_file()

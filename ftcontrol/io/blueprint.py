@@ -12,7 +12,7 @@ the time-series plots, and the timeline they use.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from typing import NamedTuple
 
 import numpy as np
@@ -168,7 +168,7 @@ def _span(values: Sequence[NDArray[np.float64]]) -> tuple[float, float]:
 def send_failure_marks(
     rec: rr.RecordingStream,
     failures: Sequence[tuple[str, float, float]],
-    spans: dict[str, Sequence[NDArray[np.float64]]],
+    spans: Mapping[str, Sequence[NDArray[np.float64]]],
 ) -> None:
     """Vertical failure marks on every plot of :data:`PLOTS`.
 

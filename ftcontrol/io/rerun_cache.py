@@ -39,7 +39,7 @@ def array_digest(parts: Iterable[Any]) -> bytes:
         elif isinstance(p, np.ndarray):
             a = np.ascontiguousarray(p)
             h.update(f"a{a.dtype.str}{a.shape}:".encode())
-            h.update(a.view(np.uint8).reshape(-1) if a.size else b"")
+            h.update(a.view(np.uint8).reshape(-1).data if a.size else b"")
         else:
             h.update(f"v{type(p).__name__}{p!r}:".encode())
     return h.digest()

@@ -165,7 +165,7 @@ class PoseReplay:
         xanchor = np.empty((k, m.njnt, 3))
         if k:
             qpos0, *model_arrays = self._arrays
-            _replay(np.ascontiguousarray(q, dtype=np.float64), rows.astype(np.int64), self.qpos_ids, qpos0,
+            _replay(np.ascontiguousarray(q, dtype=np.float64), rows.astype(np.int64), self.qpos_ids, qpos0,  # type: ignore[call-arg]
                     *model_arrays, xpos, xquat, xanchor)
         return xpos, xquat, xanchor
 

@@ -303,7 +303,7 @@ class RecordingStreamer:
 
     def _send_trace(self, ee: FloatArray, t: FloatArray, start: int, stop: int) -> None:
         """The end-effector trace (:mod:`ftcontrol.io.rerun_trace`): one entity per segment."""
-        finite = None if np.isfinite(ee[:stop]).all() else np.isfinite(ee[:stop]).all(axis=1)
+        finite = None if np.isfinite(ee[:stop]).all() else np.asarray(np.isfinite(ee[:stop]).all(axis=1))
         for seg in segment_rows(finite, start, stop, self.B):
             entity = f"world/traced_path/seg{seg.segment:04d}"
             self._style(entity, ("trace",), lambda: rr.LineStrips3D.from_fields(colors=[_TRACE_COLOR],
@@ -349,7 +349,7 @@ class RecordingStreamer:
     def _series(self, record: RunTrace, a: int, b: int) -> list[tuple[str, Any, list[str], list[tuple[int, int, int]], bool]]:
         """``(entity, values, legend names, colours, step)`` of each plotted series entity."""
         joint_colors = [_joint_color(i) for i in range(len(self.names))]
-        out = [
+        out: list[tuple[str, Any, list[str], list[tuple[int, int, int]], bool]] = [
             ("joints/q", record.q[a:b], list(self.names), joint_colors, False),
             ("measures/r", record.r[a:b], [f"r {j}" for j in self.names], joint_colors, False),
             ("measures/w", record.w[a:b], ["w"], [(31, 119, 180)], False),

@@ -93,9 +93,10 @@ class BlueprintSender:
 
         stream = self._stream
         assert stream is not None
-        if framing is not None:
+        eye = eye_controls(framing)
+        if eye is not None:
             stream.set_time("blueprint", sequence=self._time)
-            stream.log(self._eye_path, eye_controls(framing))
+            stream.log(self._eye_path, eye)
         rerun_bindings.send_blueprint(stream.memory_recording().storage, True, True, recording=self.rec.to_native())
 
     def _blueprint_stream(self) -> Any:

@@ -19,22 +19,30 @@ ROOT = Path(__file__).resolve().parents[1]
 def logging_overhead(repeats: int) -> dict[str, Any]:
     """``run_scenario`` on the default scenario with ``log=True`` and ``log=False`` (both with
     an output folder, so both write ``summary.json``), alternated ``repeats`` times in this
-    process; ``overhead`` = median(on) / median(off) - 1."""
+    process; ``overhead`` = median(on) / median(off) - 1 (wall time). The same of the calling
+    thread's CPU time (``overhead_cpu``: what the logging costs the simulating thread, less
+    sensitive to other load on the machine) and of the process's (``overhead_process_cpu``:
+    Rerun's writer threads included)."""
     from ftcontrol.experiments.runner import run_scenario
     from ftcontrol.sim.scenario import default_scenario_path, load_scenario
 
     sc = load_scenario(default_scenario_path())
     on: list[float] = []
     off: list[float] = []
+    cpu: dict[bool, list[tuple[float, float]]] = {True: [], False: []}
     with tempfile.TemporaryDirectory() as tmp:
         run_scenario(sc, out_dir=Path(tmp) / "warm", log=True)  # imports, caches
         for k in range(repeats):
             for log, acc in ((True, on), (False, off)):
-                t0 = time.perf_counter()
+                t0, c0, p0 = time.perf_counter(), time.thread_time(), time.process_time()
                 run_scenario(sc, out_dir=Path(tmp) / f"{k}-{log}", log=log)
                 acc.append(time.perf_counter() - t0)
+                cpu[log].append((time.thread_time() - c0, time.process_time() - p0))
     a, b = statistics.median(on), statistics.median(off)
-    return {"log_on_s": a, "log_off_s": b, "overhead": a / b - 1.0, "on_all_s": on, "off_all_s": off}
+    (ca, pa), (cb, pb) = ([statistics.median(x[i] for x in cpu[log]) for i in (0, 1)] for log in (True, False))
+    return {"log_on_s": a, "log_off_s": b, "overhead": a / b - 1.0, "on_all_s": on, "off_all_s": off,
+            "log_on_cpu_s": ca, "log_off_cpu_s": cb, "overhead_cpu": ca / cb - 1.0,
+            "overhead_process_cpu": pa / pb - 1.0}
 
 
 _FIRST_STEP = """

@@ -1,7 +1,7 @@
 """Write a Rerun recording of a run and read it back.
 
 Run: ``python examples/read_recording.py [OUT_DIR]``. The scalar series (``measures/min_r``,
-``joints/q/<joint>``, ...) and the event log come back as numpy arrays and strings;
+``joints/q`` with a column per joint, ...) and the event log come back as numpy arrays and strings;
 ``rerun OUT_DIR/run.rrd`` shows the same recording in the viewer.
 """
 

@@ -7,9 +7,17 @@ arm's geometry, the target path, the series' styles); :meth:`RecordingStreamer.s
 sends the rows ``[start, stop)`` of the growing :class:`~ftcontrol.sim.trace.RunTrace`
 with one ``send_columns`` per entity, and :meth:`RecordingStreamer.finish` the closing
 properties (``complete``, ``control_steps``) and, for an interrupted run, the ERROR entry
-:data:`INCOMPLETE_MESSAGE`. Each chunk is flushed to the file, so a process killed
-(even with SIGKILL) loses at most the chunk being simulated; Rerun reads a file without
-its footer.
+:data:`INCOMPLETE_MESSAGE`. Each chunk is flushed to the file while the next one is
+simulated (:class:`~ftcontrol.io.rerun_flush.BackgroundFlush`, waited for before the next
+chunk is sent), so a process killed (even with SIGKILL) loses at most the chunk being
+simulated; Rerun reads a file without its footer.
+
+What a chunk costs is the number of Rerun calls more than its data: the columns are built
+in Arrow memory straight from numpy (:mod:`ftcontrol.io.rerun_columns`), the per-joint
+plots are one multi-series entity each, the body poses are replayed in one compiled call
+(:mod:`ftcontrol.io.rerun_replay`), and what is the same for every run (the arm's
+geometry, the blueprint's layout, the styles) is built once per process and re-sent
+(:mod:`ftcontrol.io.rerun_cache`, :mod:`ftcontrol.io.rerun_view`).
 
 The entities are those of :data:`ftcontrol.io.rerun_log.ENTITY_PATHS`; a whole run written
 at once (:func:`ftcontrol.io.rerun_log.write_recording`) is one chunk of this streamer, so

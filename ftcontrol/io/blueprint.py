@@ -20,7 +20,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 from numpy.typing import NDArray
 
-from ftcontrol.io.rerun_columns import TimeIndex, scalars, sender, static_batches
+from ftcontrol.io.rerun_columns import TimeIndex, scalars, sender, static_batches, static_logger
 
 __all__ = ["MARK_ENTITY_PATHS", "PLOTS", "TIMELINE", "Framing", "eye_controls", "frame_points", "make_blueprint",
            "send_failure_marks", "spatial3d_view"]
@@ -178,7 +178,7 @@ def send_failure_marks(
         spans: for each plot key, the arrays it shows (the mark spans their finite range;
             ``r`` and ``slack`` always span ``[0, 1]``).
     """
-    send = sender(rec)
+    send, log = sender(rec), static_logger(rec)
     for plot in PLOTS:
         lo, hi = (0.0, 1.0) if plot in ("r", "slack") else _span(spans.get(plot, ()))
         for joint, t_fail, t_det in failures:
@@ -188,6 +188,6 @@ def send_failure_marks(
             for what, tm, color in marks:
                 entity = f"marks/{plot}/{joint}_{what}"
                 name = f"{joint} {what}"
-                rec.log(entity, static_batches(("mark", name, color), lambda: rr.SeriesLines(
-                    names=name, colors=[color], widths=1.5, aggregation_policy="minmax")), static=True)
+                log(entity, static_batches(("mark", name, color), lambda: rr.SeriesLines(
+                    names=name, colors=[color], widths=1.5, aggregation_policy="minmax")))
                 send(entity, TimeIndex(TIMELINE, [tm, tm]), scalars([lo, hi]))

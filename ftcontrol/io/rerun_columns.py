@@ -32,8 +32,8 @@ import pyarrow as pa
 import rerun as rr
 from numpy.typing import ArrayLike
 
-__all__ = ["Components", "Send", "TimeIndex", "columns_of", "many_scalars", "many_transforms3d", "owned_array",
-           "points3d", "scalars", "sender", "static_batches", "strips3d", "transforms3d"]
+__all__ = ["Components", "Send", "StaticLog", "TimeIndex", "columns_of", "many_scalars", "many_transforms3d",
+           "owned_array", "points3d", "scalars", "sender", "static_batches", "static_logger", "strips3d", "transforms3d"]
 
 
 def owned_array(values: ArrayLike, dtype: Any, arrow_type: pa.DataType) -> pa.Array:
@@ -93,6 +93,28 @@ def sender(rec: rr.RecordingStream) -> Send:
         send_arrow_chunk(entity, timelines={index.timeline: index.array}, components=components, recording=native)
 
     return send
+
+
+StaticLog = Callable[[str, list[Any]], None]
+"""``log(entity, batches)``: static component batches at ``entity`` (see :func:`static_logger`)."""
+
+
+def static_logger(rec: rr.RecordingStream) -> StaticLog:
+    """``rec.log(entity, batches, static=True)`` of ready batches (:func:`static_batches`)
+    without the SDK's per-call Python handling: the native call ``log`` ends in
+    (``rerun_bindings.log_arrow_msg``), or ``log`` itself if this SDK has none."""
+    try:
+        from rerun_bindings import log_arrow_msg
+
+        native = rec.to_native()
+    except (ImportError, AttributeError):  # pragma: no cover - another SDK layout
+        return lambda entity, batches: rec.log(entity, batches, static=True)
+
+    def log(entity: str, batches: list[Any]) -> None:
+        components = {b.component_descriptor(): b.as_arrow_array() for b in batches}
+        log_arrow_msg(entity, components=components, static_=True, recording=native)
+
+    return log
 
 
 class TimeIndex:

@@ -183,6 +183,7 @@ class RecordingStreamer:
         self._flusher = BackgroundFlush(lambda: self._flush(self.flush_timeout))
         self._close_error: BaseException | None = None
         self._send = cols.sender(self.rec)
+        self._log_static = cols.static_logger(self.rec)
         self._header(recording_name)
 
     # ------------------------------------------------------------------ static part
@@ -252,7 +253,7 @@ class RecordingStreamer:
         (built once per process and ``key``: :func:`~ftcontrol.io.rerun_columns.static_batches`)."""
         if entity not in self._styled:
             self._styled.add(entity)
-            self.rec.log(entity, cols.static_batches(key, make), static=True)
+            self._log_static(entity, cols.static_batches(key, make))
 
     # ------------------------------------------------------------------ chunks
     def send(self, record: RunTrace, start: int, stop: int, events: Sequence[FailureEvent] = ()) -> None:

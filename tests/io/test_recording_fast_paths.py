@@ -94,26 +94,29 @@ def test_columns_own_their_memory() -> None:
     assert ([[a.to_pylist() for a in c.values()] for c in built], index.array.to_pylist()) == before
 
 
-def test_sender_writes_what_send_columns_writes(tmp_path: Path) -> None:
+def test_sender_and_static_logger_write_what_the_sdk_writes(tmp_path: Path) -> None:
     q = RNG.normal(size=(30, 7))
     t = np.arange(30) * 0.01
     files = {}
     for how in ("sdk", "fast"):
         rec = rr.RecordingStream("ftcontrol-test")
         rec.set_sinks(rr.FileSink(str(tmp_path / f"{how}.rrd")))
+        style = rr.SeriesLines(names=[f"j{i}" for i in range(7)], colors=[(10 * i, 0, 0) for i in range(7)], widths=[1.5] * 7)
         if how == "sdk":
+            rec.log("a/q", style, static=True)
             rec.send_columns("a/q", indexes=[rr.TimeColumn(TIMELINE, duration=t)], columns=rr.Scalars.columns(scalars=q).partition([7] * 30))
             rec.send_columns("a/tf", indexes=[rr.TimeColumn(TIMELINE, duration=t)],
                              columns=rr.Transform3D.columns(translation=q[:, :3], quaternion=q[:, 3:]))
         else:
             send = cols.sender(rec)
+            cols.static_logger(rec)("a/q", cols.static_batches(("test-style",), lambda: style))
             send("a/q", cols.TimeIndex(TIMELINE, t), cols.scalars(q))
             send("a/tf", cols.TimeIndex(TIMELINE, t), cols.transforms3d(q[:, :3], q[:, 3:]))
         rec.flush()
         rec.disconnect()
-        files[how] = {c.entity_path: c.to_record_batch() for c in RrdReader(tmp_path / f"{how}.rrd").stream()
+        files[how] = {(c.entity_path, c.is_static): c.to_record_batch() for c in RrdReader(tmp_path / f"{how}.rrd").stream()
                       if c.entity_path.startswith("/a/")}
-    assert files["sdk"].keys() == files["fast"].keys() == {"/a/q", "/a/tf"}
+    assert files["sdk"].keys() == files["fast"].keys() == {("/a/q", True), ("/a/q", False), ("/a/tf", False)}
     for entity, batch in files["sdk"].items():
         mine = files["fast"][entity]
         names = [n for n in batch.schema.names if n != "rerun.controls.RowId"]

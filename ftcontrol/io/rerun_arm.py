@@ -12,7 +12,7 @@ import mujoco
 import numpy as np
 import rerun as rr
 from numpy.typing import NDArray
-from rerun_loader_mjcf import MJCFLogger
+from rerun_loader_mjcf import MJCFLogger, MJCFLogPaths
 
 from ftcontrol.core.kinematics import ArmKinematics
 from ftcontrol.io.rerun_cache import ChunkCache, array_digest
@@ -180,10 +180,10 @@ def send_model_geometry(rec: rr.RecordingStream, model: mujoco.MjModel) -> list[
     return body_entities(model)
 
 
-def body_entities(model: mujoco.MjModel, logger: Any = None) -> list[str]:
+def body_entities(model: mujoco.MjModel) -> list[str]:
     """Entity path of every body (index = body id), as :mod:`rerun_loader_mjcf` names them."""
-    logger = logger or _ArmGeometryLogger(model, entity_path_prefix=ARM_ROOT)
-    return [logger.paths.body_path(_body_name(model, b)) for b in range(model.nbody)]
+    paths = MJCFLogPaths(ARM_ROOT)
+    return [paths.body_path(_body_name(model, b)) for b in range(model.nbody)]
 
 
 def moving_bodies(model: mujoco.MjModel, kinematics: ArmKinematics) -> NDArray[np.bool_]:

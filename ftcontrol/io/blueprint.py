@@ -12,7 +12,7 @@ the time-series plots, and the timeline they use.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from typing import NamedTuple
 
 import numpy as np
@@ -20,8 +20,10 @@ import rerun as rr
 import rerun.blueprint as rrb
 from numpy.typing import NDArray
 
-__all__ = ["MARK_ENTITY_PATHS", "PLOTS", "TIMELINE", "Framing", "frame_points", "make_blueprint", "send_failure_marks",
-           "time_column"]
+from ftcontrol.io.rerun_columns import TimeIndex, scalars, sender, static_batches, static_logger
+
+__all__ = ["MARK_ENTITY_PATHS", "PLOTS", "TIMELINE", "Framing", "eye_controls", "frame_points", "make_blueprint",
+           "send_failure_marks", "spatial3d_view"]
 
 TIMELINE = "sim_time"
 """Name of the (duration) timeline holding simulated time in seconds."""
@@ -49,11 +51,6 @@ MARK_ENTITY_PATHS: dict[str, str] = {
 
 _LOCK_COLOR = (230, 20, 20)
 _DETECT_COLOR = (255, 150, 40)
-
-
-def time_column(times: NDArray[np.float64]) -> rr.TimeColumn:
-    """The :data:`TIMELINE` index column of ``times`` (s) for ``send_columns``."""
-    return rr.TimeColumn(TIMELINE, duration=np.asarray(times, dtype=np.float64))
 
 
 class Framing(NamedTuple):
@@ -124,12 +121,9 @@ def make_blueprint(*, has_orientation: bool = True, framing: Framing | None = No
         _series_view("q", "joint angles q (rad)", PLOTS["q"]),
         row_shares=[4, 2.4, 2.4, 4],
     )
-    eye = None
-    if framing is not None:
-        eye = rrb.EyeControls3D(position=framing.position, look_target=framing.look_target, eye_up=framing.eye_up)
     return rrb.Blueprint(
         rrb.Horizontal(
-            rrb.Spatial3DView(origin="/world", name="arm", eye_controls=eye),
+            rrb.Spatial3DView(origin="/world", name="arm", eye_controls=eye_controls(framing)),
             plots,
             column_shares=[3, 2],
         ),
@@ -138,6 +132,24 @@ def make_blueprint(*, has_orientation: bool = True, framing: Framing | None = No
         rrb.TimePanel(timeline=TIMELINE, state="collapsed"),
         collapse_panels=False,
     )
+
+
+def eye_controls(framing: Framing | None) -> rrb.EyeControls3D | None:
+    """The 3D view's camera of ``framing`` (None: Rerun's default)."""
+    if framing is None:
+        return None
+    return rrb.EyeControls3D(position=framing.position, look_target=framing.look_target, eye_up=framing.eye_up)
+
+
+def spatial3d_view(item: object) -> rrb.Spatial3DView | None:
+    """The (first) 3D view of a blueprint or container."""
+    if isinstance(item, rrb.Spatial3DView):
+        return item
+    for child in getattr(getattr(item, "root_container", item), "contents", None) or ():
+        found = spatial3d_view(child)
+        if found is not None:
+            return found
+    return None
 
 
 def _span(values: Sequence[NDArray[np.float64]]) -> tuple[float, float]:
@@ -156,7 +168,7 @@ def _span(values: Sequence[NDArray[np.float64]]) -> tuple[float, float]:
 def send_failure_marks(
     rec: rr.RecordingStream,
     failures: Sequence[tuple[str, float, float]],
-    spans: dict[str, Sequence[NDArray[np.float64]]],
+    spans: Mapping[str, Sequence[NDArray[np.float64]]],
 ) -> None:
     """Vertical failure marks on every plot of :data:`PLOTS`.
 
@@ -166,6 +178,7 @@ def send_failure_marks(
         spans: for each plot key, the arrays it shows (the mark spans their finite range;
             ``r`` and ``slack`` always span ``[0, 1]``).
     """
+    send, log = sender(rec), static_logger(rec)
     for plot in PLOTS:
         lo, hi = (0.0, 1.0) if plot in ("r", "slack") else _span(spans.get(plot, ()))
         for joint, t_fail, t_det in failures:
@@ -174,7 +187,7 @@ def send_failure_marks(
                 marks.append(("detected", float(t_det), _DETECT_COLOR))
             for what, tm, color in marks:
                 entity = f"marks/{plot}/{joint}_{what}"
-                rec.log(entity, rr.SeriesLines(names=f"{joint} {what}", colors=[color], widths=1.5,
-                                               aggregation_policy="minmax"), static=True)
-                rec.send_columns(entity, indexes=[time_column(np.array([tm, tm]))],
-                                 columns=rr.Scalars.columns(scalars=np.array([lo, hi])))
+                name = f"{joint} {what}"
+                log(entity, static_batches(("mark", name, color), lambda: rr.SeriesLines(
+                    names=name, colors=[color], widths=1.5, aggregation_policy="minmax")))
+                send(entity, TimeIndex(TIMELINE, [tm, tm]), scalars([lo, hi]))

@@ -7,9 +7,17 @@ arm's geometry, the target path, the series' styles); :meth:`RecordingStreamer.s
 sends the rows ``[start, stop)`` of the growing :class:`~ftcontrol.sim.trace.RunTrace`
 with one ``send_columns`` per entity, and :meth:`RecordingStreamer.finish` the closing
 properties (``complete``, ``control_steps``) and, for an interrupted run, the ERROR entry
-:data:`INCOMPLETE_MESSAGE`. Each chunk is flushed to the file, so a process killed
-(even with SIGKILL) loses at most the chunk being simulated; Rerun reads a file without
-its footer.
+:data:`INCOMPLETE_MESSAGE`. Each chunk is flushed to the file while the next one is
+simulated (:class:`~ftcontrol.io.rerun_flush.BackgroundFlush`, waited for before the next
+chunk is sent), so a process killed (even with SIGKILL) loses at most the chunk being
+simulated; Rerun reads a file without its footer.
+
+What a chunk costs is the number of Rerun calls more than its data: the columns are built
+in Arrow memory straight from numpy (:mod:`ftcontrol.io.rerun_columns`), the per-joint
+plots are one multi-series entity each, the body poses are replayed in one compiled call
+(:mod:`ftcontrol.io.rerun_replay`), and what is the same for every run (the arm's
+geometry, the blueprint's layout, the styles) is built once per process and re-sent
+(:mod:`ftcontrol.io.rerun_cache`, :mod:`ftcontrol.io.rerun_view`).
 
 The entities are those of :data:`ftcontrol.io.rerun_log.ENTITY_PATHS`; a whole run written
 at once (:func:`ftcontrol.io.rerun_log.write_recording`) is one chunk of this streamer, so
@@ -19,6 +27,7 @@ a streamed and a batch recording hold the same data.
 from __future__ import annotations
 
 import math
+import threading
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -29,11 +38,19 @@ import rerun as rr
 from numpy.typing import NDArray
 
 from ftcontrol.core.kinematics import ArmKinematics
-from ftcontrol.io.blueprint import frame_points, make_blueprint, send_failure_marks, time_column
-from ftcontrol.io.rerun_arm import body_entities, framing_points, moving_bodies, replay_kinematics, send_label, send_model_geometry
+from ftcontrol.io import rerun_columns as cols
+from ftcontrol.io.blueprint import TIMELINE, frame_points, send_failure_marks
+from ftcontrol.io.rerun_flush import BackgroundFlush
+from ftcontrol.io.rerun_replay import PoseReplay
+from ftcontrol.io.rerun_trace import TRACE_STRIDE, segment_length, segment_rows
+from ftcontrol.io.rerun_view import BlueprintSender
+from ftcontrol.io.rerun_arm import (
+    arm_body_ids, body_entities, framing_points, label_style, moving_bodies, replay_kinematics, send_model_geometry,
+)
 from ftcontrol.sim.trace import FailureEvent, RunTrace
 
-__all__ = ["APPLICATION_ID", "INCOMPLETE_MESSAGE", "RecordingStreamer", "RecordingWriteError", "detection_text", "failure_text"]
+__all__ = ["APPLICATION_ID", "INCOMPLETE_MESSAGE", "TRACE_STRIDE", "RecordingStreamer", "RecordingWriteError", "detection_text",
+           "failure_text"]
 
 FloatArray = NDArray[np.float64]
 
@@ -53,10 +70,6 @@ _TARGET_COLOR = (0, 200, 255)
 _TARGET_PATH_COLOR = (120, 200, 255)
 _TRACE_COLOR = (255, 170, 0)
 _FAILURE_COLOR = (230, 20, 20)
-
-
-TRACE_STRIDE = 5
-"""The end-effector trace is updated every this many control steps (20 Hz at 100 Hz)."""
 
 
 def failure_text(ev: FailureEvent, r_txt: str) -> str:
@@ -87,6 +100,13 @@ def _joint_color(i: int) -> tuple[int, int, int]:
 
 def _f64(a: Any) -> FloatArray:
     return np.asarray(a, dtype=np.float64)
+
+
+def _finite_rows(pts: FloatArray) -> NDArray[np.int64] | None:
+    """The rows of ``pts`` without NaN or inf, or None when that is all of them."""
+    if np.isfinite(pts).all():
+        return None
+    return np.flatnonzero(np.isfinite(pts).all(axis=1))
 
 
 class RecordingWriteError(OSError):
@@ -125,7 +145,8 @@ class RecordingStreamer:
         self.names = tuple(kinematics.joint_names)
         self.model_path = model_path
         self.path_points = target_path_points
-        self.B = max(16, int(math.ceil(math.sqrt(max(expected_steps, 1)))))
+        self.expected_steps = max(expected_steps, 1)
+        self.B = segment_length(self.expected_steps, 0)  # trace segment rows, fixed with the first chunk
         reach = float(kinematics.reach)
         self.marker_radius = max(0.01, 0.012 * reach)
         self.failure_radius = max(0.08, 0.035 * reach)
@@ -133,7 +154,9 @@ class RecordingStreamer:
         self._styled: set[str] = set()
         self._events_sent: set[tuple[str, str]] = set()
         self._last_time: float | None = None
-        self.rec = rr.RecordingStream(APPLICATION_ID)
+        # the batcher writes what was sent within 8 ms (not 200): a chunk reaches the file while
+        # the next one is simulated without a flush call of its own
+        self.rec = rr.RecordingStream(APPLICATION_ID, batcher_config=rr.ChunkBatcherConfig.LOW_LATENCY())
         self.rec.set_log_tick_enabled(False)
         self.rec.set_log_time_enabled(False)
         sinks: list[Any] = []
@@ -148,10 +171,19 @@ class RecordingStreamer:
         self.failed: RecordingWriteError | None = None
         self.path = path
         self._moving = moving_bodies(model, kinematics)
+        self._moving_ids = np.flatnonzero(self._moving)
+        self._arm_ids = arm_body_ids(model, kinematics)
+        self._replay = PoseReplay(model, kinematics.qpos_ids)
         self._bodies: list[str] = []
         self._frame_pts: list[FloatArray] = []  # what the 3D camera must show (arm over the run, path)
-        self._spans: dict[str, list[float]] = {}  # plot -> [min, max] of its finite data so far
+        self._record: RunTrace | None = None  # the trace sent (its rows [0, sent)), for the marks' spans
         self._failures: dict[str, tuple[float, float]] = {}  # joint -> (failure, detection) time
+        self._view = BlueprintSender(self.rec, APPLICATION_ID, has_orientation=self.has_ori)
+        self._closing: threading.Thread | None = None
+        self._flusher = BackgroundFlush(lambda: self._flush(self.flush_timeout))
+        self._close_error: BaseException | None = None
+        self._send = cols.sender(self.rec)
+        self._log_static = cols.static_logger(self.rec)
         self._header(recording_name)
 
     # ------------------------------------------------------------------ static part
@@ -174,8 +206,8 @@ class RecordingStreamer:
         """Geometry, static bodies and target path (once, with the first rows)."""
         rec = self.rec
         if self.geometry:
-            self._bodies = send_model_geometry(rec, self.model, float(t[start]) if stop > start else 0.0)
-            replay = replay_kinematics(self.model, self.kin, _f64(record.q[start:start + 1]))
+            self._bodies = send_model_geometry(rec, self.model)
+            replay = replay_kinematics(self.model, self.kin, _f64(record.q[start:start + 1]), self._replay)
             for b, entity in enumerate(self._bodies):
                 if not self._moving[b] and replay.rows.size:
                     rec.log(entity, rr.Transform3D(translation=replay.xpos[0, b], quaternion=replay.xquat_xyzw[0, b]),
@@ -193,25 +225,18 @@ class RecordingStreamer:
         self._frame_pts.append(pts)
 
     def _send_view(self) -> None:
-        """The blueprint with its 3D camera framed on the arm and path seen so far."""
+        """The blueprint (the first time), its 3D camera framed on the arm and path seen so far."""
         pts = np.concatenate(self._frame_pts, axis=0) if self._frame_pts else np.empty((0, 3))
-        self.rec.send_blueprint(make_blueprint(has_orientation=self.has_ori, framing=frame_points(pts)),
-                                make_active=True, make_default=True)
-
-    def _update_spans(self, record: RunTrace, a: int, b: int) -> None:
-        for plot, arrays in (("w", (record.w, record.min_r)), ("tracking", (record.pos_err, record.ori_err)), ("q", (record.q,))):
-            for arr in arrays:
-                v = _f64(arr[a:b])
-                v = v[np.isfinite(v)]
-                if v.size:
-                    lo, hi = self._spans.get(plot, [math.inf, -math.inf])
-                    self._spans[plot] = [min(lo, float(v.min())), max(hi, float(v.max()))]
+        self._view.reframe(frame_points(pts))
 
     def _send_marks(self) -> None:
-        """Vertical failure marks (lock, and detection when later) on every time-series plot."""
-        if self._failures:
+        """Vertical failure marks (lock, and detection when later) on every time-series plot,
+        each spanning its plot's data of the rows sent."""
+        rec, n = self._record, self.sent
+        if self._failures and rec is not None:
             fails = [(j, t, d) for j, (t, d) in sorted(self._failures.items(), key=lambda x: x[1])]
-            send_failure_marks(self.rec, fails, {k: [np.asarray(v)] for k, v in self._spans.items()})
+            spans = {"w": [rec.w[:n], rec.min_r[:n]], "tracking": [rec.pos_err[:n], rec.ori_err[:n]], "q": [rec.q[:n]]}
+            send_failure_marks(self.rec, fails, spans)
 
     def _flush(self, timeout: float) -> None:
         """Flush the sinks; a dead file writer (a full disk) becomes a :class:`RecordingWriteError`."""
@@ -223,80 +248,76 @@ class RecordingStreamer:
             self.failed = RecordingWriteError(f"cannot write the recording {self.path}: {exc} (is the disk full?)")
             raise self.failed from None
 
-    def _style(self, entity: str, make: Callable[[], Any]) -> None:
-        """Log ``make()`` as the entity's static style, once (built only the first time)."""
+    def _style(self, entity: str, key: tuple[Any, ...], make: Callable[[], Any]) -> None:
+        """Log the archetype ``make()`` as the entity's static style, once per recording
+        (built once per process and ``key``: :func:`~ftcontrol.io.rerun_columns.static_batches`)."""
         if entity not in self._styled:
             self._styled.add(entity)
-            self.rec.log(entity, make(), static=True)
+            self._log_static(entity, cols.static_batches(key, make))
 
     # ------------------------------------------------------------------ chunks
     def send(self, record: RunTrace, start: int, stop: int, events: Sequence[FailureEvent] = ()) -> None:
         """Send rows ``[start, stop)`` of ``record`` (and the failure events known so far)."""
         if stop <= start:
             return
-        # the previous chunk's write started a chunk of simulation ago: wait until it is on disk
-        # (a kill loses at most the chunk being written), then encode this one
-        self._flush(self.flush_timeout)
+        # the previous chunk's flush started a chunk of simulation ago: wait until it is done
+        # (on disk: a kill loses at most the chunk being written), then send this one
+        self._flusher.wait()
         t = _f64(record.t)
-        if start == 0 or self._last_time is None:
+        first = start == 0 or self._last_time is None
+        if first:
+            self.B = segment_length(self.expected_steps, stop - start)
             self._first_chunk(record, t, start, stop)
         tc = t[start:stop]
-        replay = replay_kinematics(self.model, self.kin, _f64(record.q[start:stop]))
-        self._frame_pts.append(framing_points(self.model, self.kin, replay, _f64(record.ee_pos[start:stop]), samples=8))
-        if start == 0 or self._last_time is None:
+        index = cols.TimeIndex(TIMELINE, tc)  # shared by every entity with a row per step
+        replay = replay_kinematics(self.model, self.kin, _f64(record.q[start:stop]), self._replay)
+        self._frame_pts.append(framing_points(self.model, self.kin, replay, _f64(record.ee_pos[start:stop]), samples=8,
+                                              body_ids=self._arm_ids))
+        if first:
             self._send_view()
-        self._update_spans(record, start, stop)
         if self.geometry:
-            self._send_bodies(replay, tc)
-        self._send_points(record, start, stop, tc)
+            self._send_bodies(replay, tc, index)
+        self._send_points(record, start, stop, tc, index)
         self._send_failures(events, replay, tc)
-        self._send_series(record, start, stop, tc)
+        self._send_series(record, start, stop, index)
         self._last_time = float(tc[-1])
         self.sent = stop
-        self._flush(0.0)  # start writing this chunk in the background
+        self._record = record
+        self._flusher.start()  # written while the next chunk is simulated
 
-    def _send_bodies(self, replay: Any, tc: FloatArray) -> None:
-        bt = tc[replay.rows]
-        if not bt.size:
+    def _rows_index(self, tc: FloatArray, index: cols.TimeIndex, rows: NDArray[np.int64] | None) -> cols.TimeIndex:
+        """The time index of ``rows`` of the chunk (the shared one for every row: None)."""
+        return index if rows is None or rows.size == tc.size else cols.TimeIndex(TIMELINE, tc[rows])
+
+    def _send_bodies(self, replay: Any, tc: FloatArray, index: cols.TimeIndex) -> None:
+        if not replay.rows.size:
             return
-        for b, entity in enumerate(self._bodies):
-            if self._moving[b]:
-                self.rec.send_columns(entity, indexes=[time_column(bt)], columns=rr.Transform3D.columns(
-                    translation=replay.xpos[:, b], quaternion=replay.xquat_xyzw[:, b]))
+        bi = self._rows_index(tc, index, replay.rows)
+        moving = self._moving_ids
+        columns = cols.many_transforms3d(replay.xpos.transpose(1, 0, 2)[moving], replay.xquat_xyzw.transpose(1, 0, 2)[moving])
+        for b, body_columns in zip(moving, columns):
+            self._send(self._bodies[b], bi, body_columns)
 
-    def _send_points(self, record: RunTrace, start: int, stop: int, tc: FloatArray) -> None:
-        rec = self.rec
+    def _send_points(self, record: RunTrace, start: int, stop: int, tc: FloatArray, index: cols.TimeIndex) -> None:
         for entity, arr, color, radius in (
             ("world/ee", record.ee_pos, _EE_COLOR, self.marker_radius),
             ("world/target", record.target_pos, _TARGET_COLOR, self.marker_radius * 0.8),
         ):
             pts = _f64(arr[start:stop])
-            ok = np.flatnonzero(np.all(np.isfinite(pts), axis=1))
-            if ok.size:
-                self._style(entity, lambda: rr.Points3D.from_fields(colors=[color], radii=radius))
-                rec.send_columns(entity, indexes=[time_column(tc[ok])], columns=rr.Points3D.columns(positions=pts[ok]))
+            ok = _finite_rows(pts)
+            if ok is None or ok.size:
+                self._style(entity, ("points", color, radius), lambda: rr.Points3D.from_fields(colors=[color], radii=radius))
+                self._send(entity, self._rows_index(tc, index, ok), cols.points3d(pts if ok is None else pts[ok]))
         self._send_trace(_f64(record.ee_pos), _f64(record.t), start, stop)
 
     def _send_trace(self, ee: FloatArray, t: FloatArray, start: int, stop: int) -> None:
-        """The end-effector trace as a line strip growing with time, in segments.
-
-        Row ``j`` belongs to segment ``k = 0`` if ``j = 0`` else ``(j - 1) // B``; segment
-        ``k`` starts at row ``k B``, and at row ``j`` holds the points ``[k B, j]``. The data
-        sent is ``O(T B / TRACE_STRIDE)`` instead of ``O(T^2)``, with ``B ~ sqrt(T)``.
-        """
-        B = self.B
-        pts32 = ee[: stop].astype(np.float32)
-        rows = np.arange(start, stop)
-        # the strip grows every TRACE_STRIDE rows (and at each segment's and chunk's end): the
-        # viewer redraws it at a fraction of the control rate, and the data sent shrinks as much
-        rows = rows[(rows % TRACE_STRIDE == 0) | (rows % B == 0) | (rows == stop - 1)]
-        seg = np.where(rows == 0, 0, (rows - 1) // B)
-        for k in np.unique(seg):
-            ends = rows[seg == k]
-            strips = [p[np.all(np.isfinite(p), axis=1)] for p in (pts32[k * B: e + 1] for e in ends)]
-            entity = f"world/traced_path/seg{int(k):04d}"
-            self._style(entity, lambda: rr.LineStrips3D.from_fields(colors=[_TRACE_COLOR], radii=rr.Radius.ui_points(2.0)))
-            self.rec.send_columns(entity, indexes=[time_column(t[ends])], columns=rr.LineStrips3D.columns(strips=strips))
+        """The end-effector trace (:mod:`ftcontrol.io.rerun_trace`): one entity per segment."""
+        finite = None if np.isfinite(ee[:stop]).all() else np.asarray(np.isfinite(ee[:stop]).all(axis=1))
+        for seg in segment_rows(finite, start, stop, self.B):
+            entity = f"world/traced_path/seg{seg.segment:04d}"
+            self._style(entity, ("trace",), lambda: rr.LineStrips3D.from_fields(colors=[_TRACE_COLOR],
+                                                                             radii=rr.Radius.ui_points(2.0)))
+            self._send(entity, cols.TimeIndex(TIMELINE, t[seg.ends]), cols.strips3d(ee[seg.points], seg.lengths))
 
     def _send_failures(self, events: Sequence[FailureEvent], replay: Any, tc: FloatArray) -> None:
         n, last = len(self.names), float(tc[-1])
@@ -317,45 +338,58 @@ class RecordingStreamer:
             if 0 <= ev.index < n and sel.size:
                 anchor = replay.xanchor[np.searchsorted(replay.rows, sel), ev.index]
                 entity = f"world/failures/{ev.joint}"
-                self._style(entity, lambda: rr.Points3D.from_fields(colors=[_FAILURE_COLOR], radii=self.failure_radius))
-                self.rec.send_columns(entity, indexes=[time_column(tc[sel])],
-                                      columns=rr.Points3D.columns(positions=anchor))
+                radius = self.failure_radius
+                self._style(entity, ("failure", radius), lambda: rr.Points3D.from_fields(colors=[_FAILURE_COLOR], radii=radius))
+                at = cols.TimeIndex(TIMELINE, tc[sel])
+                self._send(entity, at, cols.points3d(anchor))
                 # the label above the sphere, in white (readable on the red sphere and on the arm)
-                send_label(self.rec, f"{entity}/label", f"{ev.joint} {ev.mode}", tc[sel], anchor, 1.6 * self.failure_radius)
+                label, text = f"{entity}/label", f"{ev.joint} {ev.mode}"
+                self._style(label, ("label", text), lambda: label_style(text))
+                self._send(label, at, cols.points3d(anchor + np.array([0.0, 0.0, 1.6 * radius])))
             self._failures[ev.joint] = (float(ev.time), float(ev.detected_time))
         self._send_events(times, texts, ["WARN"] * len(times))
 
     def _send_events(self, times: list[float], texts: list[str], levels: list[str]) -> None:
         if times:
             order = np.argsort(np.asarray(times), kind="stable")
-            self.rec.send_columns("events", indexes=[time_column(np.asarray(times)[order])], columns=rr.TextLog.columns(
-                text=[texts[i] for i in order], level=[levels[i] for i in order]))
+            self._send("events", cols.TimeIndex(TIMELINE, np.asarray(times)[order]), cols.columns_of(rr.TextLog.columns(
+                text=[texts[i] for i in order], level=[levels[i] for i in order])))
 
-    def _scalars(self, entity: str, tc: FloatArray, values: Any, *, name: str, color: tuple[int, int, int],
-                 step: bool = False) -> None:
-        self._style(entity, lambda: rr.SeriesLines(
-            names=name, colors=[color], widths=1.5,
-            interpolation_mode=rr.components.InterpolationMode.StepAfter if step else None))
-        self.rec.send_columns(entity, indexes=[time_column(tc)], columns=rr.Scalars.columns(scalars=_f64(values)))
-
-    def _send_series(self, record: RunTrace, a: int, b: int, tc: FloatArray) -> None:
-        q, r = _f64(record.q[a:b]), _f64(record.r[a:b])
-        for i, name in enumerate(self.names):
-            self._scalars(f"joints/q/{name}", tc, q[:, i], name=name, color=_joint_color(i))
-            self._scalars(f"measures/r/{name}", tc, r[:, i], name=f"r {name}", color=_joint_color(i))
-        self._scalars("measures/w", tc, record.w[a:b], name="w", color=(31, 119, 180))
-        self._scalars("measures/min_r", tc, record.min_r[a:b], name="min r", color=(214, 39, 40))
-        self._scalars("tracking/position_error", tc, record.pos_err[a:b], name="position error (m)",
-                      color=(44, 160, 44))
+    def _series(self, record: RunTrace, a: int, b: int) -> list[tuple[str, Any, list[str], list[tuple[int, int, int]], bool]]:
+        """``(entity, values, legend names, colours, step)`` of each plotted series entity."""
+        joint_colors = [_joint_color(i) for i in range(len(self.names))]
+        out: list[tuple[str, Any, list[str], list[tuple[int, int, int]], bool]] = [
+            ("joints/q", record.q[a:b], list(self.names), joint_colors, False),
+            ("measures/r", record.r[a:b], [f"r {j}" for j in self.names], joint_colors, False),
+            ("measures/w", record.w[a:b], ["w"], [(31, 119, 180)], False),
+            ("measures/min_r", record.min_r[a:b], ["min r"], [(214, 39, 40)], False),
+            ("tracking/position_error", record.pos_err[a:b], ["position error (m)"], [(44, 160, 44)], False),
+        ]
         ori = _f64(record.ori_err[a:b])
         if self.has_ori and np.any(np.isfinite(ori)) or "tracking/orientation_error" in self._styled:
-            self._scalars("tracking/orientation_error", tc, ori, name="orientation error (rad)", color=(148, 103, 189))
-        self._scalars("controller/slack", tc, record.slack[a:b], name="slack (task relaxed)", color=(255, 127, 14),
-                      step=True)
+            out.append(("tracking/orientation_error", ori, ["orientation error (rad)"], [(148, 103, 189)], False))
+        out.append(("controller/slack", record.slack[a:b], ["slack (task relaxed)"], [(255, 127, 14)], True))
+        return out
+
+    def _send_series(self, record: RunTrace, a: int, b: int, index: cols.TimeIndex) -> None:
+        """Each plot's series: one entity per quantity (``values`` ``(T,)``, or ``(T, k)`` for
+        ``k`` series, one legend entry each: ``names[i]`` in ``colors[i]``)."""
+        series = self._series(record, a, b)
+        columns = cols.many_scalars([values for _, values, _, _, _ in series])
+        for (entity, _, names, colors, step), entity_columns in zip(series, columns):
+            self._style(entity, ("series", tuple(names), tuple(colors), step), lambda: rr.SeriesLines(
+                names=names, colors=colors, widths=[1.5] * len(names),
+                interpolation_mode=rr.components.InterpolationMode.StepAfter if step else None))
+            self._send(entity, index, entity_columns)
 
     # ------------------------------------------------------------------ end
-    def finish(self, *, complete: bool, steps: int) -> None:
-        """Closing properties, the incomplete marker (if not ``complete``), flush, close."""
+    def finish(self, *, complete: bool, steps: int, wait: bool = True) -> None:
+        """Closing properties, the incomplete marker (if not ``complete``), flush, close.
+
+        With ``wait=False`` the last flush and the closing of the file (its footer) go on in
+        a thread while the caller carries on (the GIL is free while Rerun writes):
+        :meth:`wait` returns once the file is complete (and raises what writing it raised).
+        """
         try:
             self._properties(complete=complete, steps=steps)
             self._send_view()
@@ -363,15 +397,39 @@ class RecordingStreamer:
             if not complete:
                 self._send_events([self._last_time if self._last_time is not None else 0.0], [INCOMPLETE_MESSAGE],
                                   ["ERROR"])
+        except BaseException:
+            self._close_file()
+            raise
+        if wait:
+            self._close_file()
+        else:
+            self._closing = threading.Thread(target=self._close_in_thread, name="ftcontrol-recording-close")
+            self._closing.start()
+
+    def wait(self) -> None:
+        """Wait until the file written by ``finish(wait=False)`` is complete."""
+        if self._closing is not None:
+            self._closing.join()
+            self._closing = None
+        if self._close_error is not None:
+            error, self._close_error = self._close_error, None
+            raise error
+
+    def _close_in_thread(self) -> None:
+        try:
+            self._close_file()
+        except BaseException as exc:  # handed to wait()
+            self._close_error = exc
+
+    def _close_file(self) -> None:
+        try:
+            self._flusher.close()
             if self.failed is None:
-                self.rec.flush(timeout_sec=self.flush_timeout)
+                self._flush(self.flush_timeout)
         finally:
+            self._view.close()
             self.rec.disconnect()
 
     def close(self) -> None:
         """Flush what was sent and close the sinks (no closing properties)."""
-        try:
-            if self.failed is None:
-                self.rec.flush(timeout_sec=self.flush_timeout)
-        finally:
-            self.rec.disconnect()
+        self._close_file()

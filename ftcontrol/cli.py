@@ -342,7 +342,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     SIGINT, SIGTERM and SIGHUP stop a command alike (exit status 130, 143, 129).
     """
-    from ftcontrol.io.signals import exit_status, install
+    from ftcontrol.io.signals import exit_status, ignore_stop_signals, install, pending
 
     install()
     try:
@@ -365,6 +365,9 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         print(f"ftcontrol: error: {environment_error(exc)}", file=sys.stderr)
         return 2
+    finally:
+        if pending() is not None:  # stopping after a signal: a second one is ignored until exit
+            ignore_stop_signals()
 
 
 if __name__ == "__main__":

@@ -72,6 +72,11 @@ SIGKILL (or a power cut) leaves ``run.partial.rrd``, readable up to its last chu
 ``summary.json`` whose ``status`` is still ``"running"``."""
 
 
+CHUNK_WALL = 0.25
+"""Wall-clock seconds between two chunks of a streamed recording (at most this much of a
+run's work is lost to a SIGKILL; a live viewer is updated at least this often)."""
+
+
 def run_scenario(
     scenario: Scenario,
     *,
@@ -82,15 +87,18 @@ def run_scenario(
     connect: str | None = None,
     progress: bool = False,
     recording_name: str | None = None,
-    chunk_time: float = 1.0,
+    chunk_time: float | None = None,
+    chunk_wall: float | None = CHUNK_WALL,
     on_live_message: Callable[[str], None] | None = None,
 ) -> RunResult:
     """Build and run ``scenario``, streaming ``out_dir/run.rrd`` (if ``log``) and writing
     ``out_dir/summary.json`` (if ``out_dir``).
 
     All input validation happens before any file is written. The recording is streamed
-    in chunks of ``chunk_time`` simulated seconds while the run is simulated (and to a live
-    viewer with ``spawn`` / ``connect``); ``summary.json`` is written at the start with
+    while the run is simulated (and to a live viewer with ``spawn`` / ``connect``), a chunk
+    every ``chunk_wall`` seconds of wall-clock time (and/or every ``chunk_time`` simulated
+    seconds; see :meth:`~ftcontrol.sim.simulation.Simulation.run`), so that a killed process
+    loses at most about that much work and a live viewer is updated as often; ``summary.json`` is written at the start with
     ``"status": "running"`` and replaced at the end. An interrupted run (Ctrl-C, SIGTERM,
     SIGHUP) still writes a readable recording and a summary with ``"complete": false``
     (``"status": "interrupted"``), then re-raises :class:`KeyboardInterrupt` (so that a
@@ -125,7 +133,7 @@ def run_scenario(
     try:
         if pending() is not None:
             raise Interrupted(pending() or int(signal.SIGINT))
-        rec = _simulate(sim, progress, on_chunk, chunk_time)
+        rec = _simulate(sim, progress, on_chunk, chunk_time, chunk_wall)
     except KeyboardInterrupt:  # before or around the simulation's own loop
         sim.record = getattr(sim, "record", None) or sim_empty_trace(sim)
         sim.complete = False
@@ -156,7 +164,7 @@ def sim_empty_trace(sim: Simulation) -> RunTrace:
     return RunTrace.allocate(sim.kinematics.joint_names, 0)
 
 
-def _simulate(sim: Simulation, progress: bool, on_chunk: Any, chunk_time: float) -> RunTrace:
+def _simulate(sim: Simulation, progress: bool, on_chunk: Any, chunk_time: float | None, chunk_wall: float | None) -> RunTrace:
     """Run the simulation with stop signals held and checked between control steps, so that
     a signal never interrupts MuJoCo, numba or a write half-way (it stops the run within one
     control step)."""
@@ -169,7 +177,7 @@ def _simulate(sim: Simulation, progress: bool, on_chunk: Any, chunk_time: float)
 
     with deferred(raise_at_end=False):
         if not progress:
-            return sim.run(progress=check, on_chunk=on_chunk, chunk_time=chunk_time)
+            return sim.run(progress=check, on_chunk=on_chunk, chunk_time=chunk_time, chunk_wall=chunk_wall)
         from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
         with Progress(
@@ -178,7 +186,7 @@ def _simulate(sim: Simulation, progress: bool, on_chunk: Any, chunk_time: float)
         ) as bar:
             tid = bar.add_task(f"{sim.scenario.display_name} [{sim.controller.config.strategy}]", total=end)
             return sim.run(progress=lambda t: check(t, lambda x: bar.update(tid, completed=min(x, end))),
-                           on_chunk=on_chunk, chunk_time=chunk_time)
+                           on_chunk=on_chunk, chunk_time=chunk_time, chunk_wall=chunk_wall)
 
 
 def _open_streamer(

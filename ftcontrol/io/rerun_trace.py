@@ -25,10 +25,10 @@ TRACE_STRIDE = 5
 
 
 def segment_length(expected_steps: int, chunk: int) -> int:
-    """The segment length ``B`` (rows): ``sqrt(T)`` (at least 16), rounded up to a whole
+    """The segment length ``B`` (rows): ``sqrt(T)`` (at least 64), rounded up to a whole
     number of chunks when the run is streamed in chunks of at most ``max(4 sqrt(T), 256)``
     rows, so that each chunk extends a single segment (one entity to send per chunk)."""
-    b0 = max(16, int(math.ceil(math.sqrt(max(expected_steps, 1)))))
+    b0 = max(64, int(math.ceil(math.sqrt(max(expected_steps, 1)))))
     streamed = 0 < chunk < expected_steps and chunk <= max(4 * b0, 256)
     return chunk * int(math.ceil(b0 / chunk)) if streamed else b0
 

@@ -25,7 +25,7 @@ import threading
 import time
 from collections.abc import Iterator
 
-__all__ = ["STOP_SIGNALS", "Interrupted", "busy", "deferred", "exit_status", "install", "pending", "raise_if_pending", "reset", "watch_parent"]
+__all__ = ["STOP_SIGNALS", "Interrupted", "busy", "deferred", "exit_status", "ignore_stop_signals", "install", "pending", "raise_if_pending", "reset", "watch_parent"]
 
 STOP_SIGNALS: tuple[signal.Signals, ...] = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 """The signals that stop a run, a comparison or a campaign."""
@@ -73,6 +73,16 @@ def install(*, worker: bool = False) -> None:
     _state.worker = worker
     for s in STOP_SIGNALS:
         signal.signal(s, _handler)
+
+
+def ignore_stop_signals() -> None:
+    """Ignore stop signals from now on (main thread only): the process is exiting after one,
+    and a late second signal must not kill it during interpreter shutdown (Python restores
+    the default handlers then, but leaves ignored signals ignored)."""
+    if threading.current_thread() is not threading.main_thread():
+        return
+    for s in STOP_SIGNALS:
+        signal.signal(s, signal.SIG_IGN)
 
 
 def reset() -> None:

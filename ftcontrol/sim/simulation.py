@@ -156,22 +156,28 @@ class Simulation:
         progress: Callable[[float], None] | None = None,
         *,
         on_chunk: ChunkCallback | None = None,
-        chunk_time: float = 1.0,
+        chunk_time: float | None = 1.0,
+        chunk_wall: float | None = None,
     ) -> RunTrace:
         """Simulate until ``duration + settle``; a ``KeyboardInterrupt`` stops the run early
         and leaves :attr:`complete` False with the steps done so far in :attr:`record`.
 
         Args:
             progress: called with the simulated time after each control step.
-            on_chunk: called as ``on_chunk(record, start, stop, events)`` after every
-                ``chunk_time`` seconds of simulated time with the new rows
-                ``[start, stop)`` and the failure events so far (streaming); the rows after
-                the last call (``record.size`` > last ``stop``) are the caller's to send.
-            chunk_time: simulated seconds per chunk.
+            on_chunk: called as ``on_chunk(record, start, stop, events)`` with the new rows
+                ``[start, stop)`` and the failure events so far (streaming) whenever a chunk
+                is due: after ``chunk_time`` seconds of simulated time or ``chunk_wall``
+                seconds of wall-clock time since the last call, whichever comes first (None
+                disables either). The rows after the last call (``record.size`` > last
+                ``stop``) are the caller's to send.
+            chunk_time: simulated seconds per chunk, or None.
+            chunk_wall: wall-clock seconds per chunk, or None.
         """
         n = self.kinematics.n
         n_ctrl = self.control_steps
-        chunk = max(1, int(round(chunk_time / self.control_dt)))
+        chunk = n_ctrl + 1 if chunk_time is None else max(1, int(round(chunk_time / self.control_dt)))
+        wall = math.inf if chunk_wall is None else chunk_wall
+        clock = time.perf_counter
         sent = 0
         rec = RunTrace.allocate(self.kinematics.joint_names, n_ctrl)
         self.record = rec
@@ -187,7 +193,7 @@ class Simulation:
             qacc=np.zeros(self.model.nv),
             tau=np.zeros(self.model.nv),
         )
-        t0 = time.perf_counter()
+        t0 = last = clock()
         try:
             for k in range(n_ctrl):
                 t = float(self.data.time)
@@ -196,10 +202,11 @@ class Simulation:
                 self._physics_steps(st, qdot)
                 if progress is not None:
                     progress(float(self.data.time))
-                if on_chunk is not None and k + 1 - sent >= chunk and k + 1 < n_ctrl:
+                if on_chunk is not None and k + 1 < n_ctrl and (k + 1 - sent >= chunk or clock() - last >= wall):
                     self._derive_rows(rec, sent, k + 1)
                     on_chunk(rec, sent, k + 1, sorted(st.events.values(), key=lambda e: e.time))
                     sent = k + 1
+                    last = clock()
             self.complete = True
         except KeyboardInterrupt:
             self.complete = False

@@ -114,6 +114,12 @@ def quintic(tau: float) -> tuple[float, float]:
     return s, ds
 
 
+def quintic_s(tau: FloatArray) -> FloatArray:
+    """``s(tau)`` of :func:`quintic` for an array of normalised times (clamped to ``[0, 1]``)."""
+    t = np.clip(tau, 0.0, 1.0)
+    return t**3 * (10.0 - 15.0 * t + 6.0 * t * t)  # type: ignore[no-any-return]
+
+
 # --------------------------------------------------------------------------------------
 # Geometry
 # --------------------------------------------------------------------------------------
@@ -183,8 +189,12 @@ class Path(ABC):
         """``(n, 3)`` target positions at ``n`` evenly spaced times over ``[0, duration]``."""
         if n < 1:
             raise ValueError(f"n must be >= 1, got {n}")
-        times = np.linspace(0.0, self.duration, n)
-        return np.array([self.sample(float(t)).position for t in times]).reshape(n, 3)
+        return self._positions_at(np.linspace(0.0, self.duration, n))
+
+    def _positions_at(self, times: FloatArray) -> FloatArray:
+        """``(n, 3)`` positions at clamped ``times`` (s); paths override it with array code
+        (equal to :meth:`sample`'s positions to rounding)."""
+        return np.array([self.sample(float(t)).position for t in times]).reshape(times.size, 3)
 
 
 class _FixedOrientationPath(Path):
@@ -213,6 +223,9 @@ class HoldPath(_FixedOrientationPath):
     def _position_velocity(self, t: float) -> tuple[FloatArray, FloatArray]:
         return self.start_position.copy(), np.zeros(3)
 
+    def _positions_at(self, times: FloatArray) -> FloatArray:
+        return np.tile(self.start_position, (times.size, 1))
+
 
 class LinePath(_FixedOrientationPath):
     """Straight line to ``end``: ``p(t) = p0 + s(t) (p_end - p0)``.
@@ -230,6 +243,10 @@ class LinePath(_FixedOrientationPath):
         s, ds = quintic(t / self.duration)
         delta = self.end - self.start_position
         return self.start_position + s * delta, (ds / self.duration) * delta
+
+    def _positions_at(self, times: FloatArray) -> FloatArray:
+        s = quintic_s(times / self.duration)
+        return self.start_position + s[:, None] * (self.end - self.start_position)  # type: ignore[no-any-return]
 
 
 class _PlanarCurvePath(_FixedOrientationPath):
@@ -280,6 +297,16 @@ class _PlanarCurvePath(_FixedOrientationPath):
         v = df * (omega * ds / self.duration) - (db / tb) * self.blend_offset
         return p, v
 
+    def _curve_at(self, theta: FloatArray) -> FloatArray:
+        """``(n, 3)`` ``f(theta)`` for an array of angles (default: :meth:`_curve` per angle)."""
+        return np.array([self._curve(float(x))[0] for x in theta]).reshape(theta.size, 3)
+
+    def _positions_at(self, times: FloatArray) -> FloatArray:
+        s = quintic_s(times / self.duration)
+        b = quintic_s(times / (BLEND_FRACTION * self.duration))
+        f = self._curve_at(2.0 * math.pi * self.turns * s)
+        return self.center + f + (1.0 - b)[:, None] * self.blend_offset  # type: ignore[no-any-return]
+
 
 class CirclePath(_PlanarCurvePath):
     """Circle ``p(theta) = c + r (cos(theta) u + sin(theta) v)``, ``theta = 2 pi turns s(t)``.
@@ -312,6 +339,9 @@ class CirclePath(_PlanarCurvePath):
         r = self.radius
         return r * (c * self.u + s * self.v), r * (-s * self.u + c * self.v)
 
+    def _curve_at(self, theta: FloatArray) -> FloatArray:
+        return self.radius * (np.cos(theta)[:, None] * self.u + np.sin(theta)[:, None] * self.v)  # type: ignore[no-any-return]
+
 
 class FigureEightPath(_PlanarCurvePath):
     """Lemniscate of Gerono ``p(theta) = c + a (sin(theta) u + sin(theta) cos(theta) v)``.
@@ -341,6 +371,10 @@ class FigureEightPath(_PlanarCurvePath):
         s, c = math.sin(theta), math.cos(theta)
         a = self.size
         return a * (s * self.u + s * c * self.v), a * (c * self.u + math.cos(2.0 * theta) * self.v)
+
+    def _curve_at(self, theta: FloatArray) -> FloatArray:
+        s, c = np.sin(theta)[:, None], np.cos(theta)[:, None]
+        return self.size * (s * self.u + s * c * self.v)  # type: ignore[no-any-return]
 
 
 class WaypointPath(Path):

@@ -136,6 +136,15 @@ def test_positions_for_plotting(name: str) -> None:
     assert path.positions().shape == (200, 3)
 
 
+@pytest.mark.parametrize("name", list(SPECS))
+def test_positions_array_code_equals_sample(name: str) -> None:
+    """The array code of ``positions`` gives ``sample(t).position`` at every time (to rounding)."""
+    path = build(name)
+    times = np.linspace(0.0, path.duration, 401)
+    expected = np.array([path.sample(float(t)).position for t in times])
+    np.testing.assert_allclose(path.positions(401), expected, rtol=0, atol=1e-13)
+
+
 def test_non_waypoint_paths_hold_orientation() -> None:
     for name in SPECS:
         if name == "waypoints":

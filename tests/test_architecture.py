@@ -15,6 +15,7 @@ LAYERS: dict[str, int] = {
     "errors": 0,
     "validation": 0,
     "resources": 0,
+    "memo": 0,
     "core": 1,
     "control": 2,
     "sim": 3,

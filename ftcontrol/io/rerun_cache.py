@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import hashlib
 import tempfile
-from collections import OrderedDict
 from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
@@ -25,6 +24,8 @@ import numpy as np
 import pyarrow as pa
 import rerun as rr
 from rerun.chunk import Chunk, RrdReader
+
+from ftcontrol.memo import LRUCache
 
 __all__ = ["ChunkCache", "array_digest", "recorded_chunks", "static_per_entity"]
 
@@ -82,29 +83,17 @@ def recorded_chunks(log: Callable[[rr.RecordingStream], None]) -> tuple[Chunk, .
         return tuple(c for c in RrdReader(path).stream() if not c.entity_path.startswith("/__properties"))
 
 
-class ChunkCache:
+class ChunkCache(LRUCache[bytes, tuple[Chunk, ...]]):
     """The chunks of the last ``size`` contents built (least recently used dropped)."""
 
     def __init__(self, size: int = 4) -> None:
-        self.size = size
-        self._items: OrderedDict[bytes, tuple[Chunk, ...]] = OrderedDict()
+        super().__init__(size)
 
     def get(self, key: bytes, log: Callable[[rr.RecordingStream], None], *, static: bool = False) -> tuple[Chunk, ...]:
         """The chunks of ``key``, built with :func:`recorded_chunks` of ``log`` if missing
         (and made :func:`static_per_entity` if ``static``)."""
-        if key in self._items:
-            self._items.move_to_end(key)
-            return self._items[key]
-        chunks = recorded_chunks(log)
-        if static:
-            chunks = static_per_entity(chunks)
-        self._items[key] = chunks
-        while len(self._items) > self.size:
-            self._items.popitem(last=False)
-        return chunks
+        def build() -> tuple[Chunk, ...]:
+            chunks = recorded_chunks(log)
+            return static_per_entity(chunks) if static else chunks
 
-    def clear(self) -> None:
-        self._items.clear()
-
-    def __len__(self) -> int:
-        return len(self._items)
+        return self.get_or_make(key, build)

@@ -22,7 +22,6 @@ exactly what the SDK's builder produces.
 
 from __future__ import annotations
 
-from collections import OrderedDict
 from collections.abc import Callable, Hashable
 from functools import cache
 from typing import Any
@@ -31,6 +30,8 @@ import numpy as np
 import pyarrow as pa
 import rerun as rr
 from numpy.typing import ArrayLike
+
+from ftcontrol.memo import LRUCache
 
 __all__ = ["Components", "Send", "StaticLog", "TimeIndex", "columns_of", "many_scalars", "many_transforms3d",
            "owned_array", "points3d", "scalars", "sender", "static_batches", "static_logger", "strips3d", "transforms3d"]
@@ -45,18 +46,13 @@ def owned_array(values: ArrayLike, dtype: Any, arrow_type: pa.DataType) -> pa.Ar
     return pa.Array.from_buffers(arrow_type, flat.size, [None, buf])
 
 
-_OFFSETS: OrderedDict[tuple[int, int], pa.Array] = OrderedDict()
+_OFFSETS: LRUCache[tuple[int, int], pa.Array] = LRUCache(64)
 
 
 def _offsets(rows: int, per_row: int) -> pa.Array:
     """The list offsets of ``rows`` lists of ``per_row`` items (the same every chunk: kept)."""
-    key = (rows, per_row)
-    found = _OFFSETS.get(key)
-    if found is None:
-        found = _OFFSETS[key] = owned_array(np.arange(rows + 1, dtype=np.int32) * np.int32(per_row), np.int32, pa.int32())
-        while len(_OFFSETS) > 64:
-            _OFFSETS.popitem(last=False)
-    return found
+    return _OFFSETS.get_or_make(
+        (rows, per_row), lambda: owned_array(np.arange(rows + 1, dtype=np.int32) * np.int32(per_row), np.int32, pa.int32()))
 
 
 class _Column(rr.ComponentColumn):
@@ -249,8 +245,7 @@ def columns_of(columns: Any) -> Components:
     return {c.component_descriptor(): c.as_arrow_array() for c in columns}
 
 
-_STATIC: OrderedDict[Hashable, list[Any]] = OrderedDict()
-_STATIC_SIZE = 256
+_STATIC: LRUCache[Hashable, list[Any]] = LRUCache(256)
 
 
 def static_batches(key: Hashable, make: Callable[[], Any]) -> list[Any]:
@@ -258,13 +253,10 @@ def static_batches(key: Hashable, make: Callable[[], Any]) -> list[Any]:
     names), built once per ``key`` and kept here: re-logging them costs no Python
     conversion, and as this cache holds their arrays, Rerun's writer thread never frees a
     numpy-backed buffer (which would take the GIL)."""
-    if key in _STATIC:
-        _STATIC.move_to_end(key)
-        return _STATIC[key]
-    batches = list(make().as_component_batches())
-    for b in batches:
-        b.as_arrow_array()  # built now, kept with the batch
-    _STATIC[key] = batches
-    while len(_STATIC) > _STATIC_SIZE:
-        _STATIC.popitem(last=False)
-    return batches
+    def build() -> list[Any]:
+        batches = list(make().as_component_batches())
+        for b in batches:
+            b.as_arrow_array()  # built now, kept with the batch
+        return batches
+
+    return _STATIC.get_or_make(key, build)

@@ -13,13 +13,13 @@ same as without the cache.
 from __future__ import annotations
 
 import json
-from collections import OrderedDict
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ftcontrol.core.kinematics import ArmKinematics
+from ftcontrol.memo import LRUCache, file_stamp
 from ftcontrol.sim.ft_limits import FT_SEARCH, FTCertificate, certify_limits
 from ftcontrol.sim.scenario import Scenario
 from ftcontrol.sim.trajectories import Path as TargetPath
@@ -29,14 +29,12 @@ __all__ = ["CACHE_SIZE", "cached_certificate"]
 CACHE_SIZE = 32
 """Certificates kept per process (least recently used dropped first)."""
 
-_CACHE: OrderedDict[tuple[Any, ...], FTCertificate] = OrderedDict()
+_CACHE: LRUCache[tuple[Any, ...], FTCertificate] = LRUCache(CACHE_SIZE)
 
 
 def _key(sc: Scenario, path: TargetPath, q0: NDArray[np.float64]) -> tuple[Any, ...]:
-    mp = sc.model_path
-    st = mp.stat()
     start = path.sample(0.0).position
-    return (str(mp), st.st_size, st.st_mtime_ns, sc.model.model_dump_json(), sc.path.model_dump_json(),
+    return (*file_stamp(sc.model_path), sc.model.model_dump_json(), sc.path.model_dump_json(),
             np.asarray(q0, dtype=np.float64).tobytes(), np.asarray(start, dtype=np.float64).tobytes(),
             json.dumps(FT_SEARCH, sort_keys=True))
 
@@ -44,13 +42,4 @@ def _key(sc: Scenario, path: TargetPath, q0: NDArray[np.float64]) -> tuple[Any, 
 def cached_certificate(sc: Scenario, kin: ArmKinematics, path: TargetPath, q0: NDArray[np.float64]) -> FTCertificate:
     """The certificate of ``path`` from ``q0`` with the simulation's settings
     (:data:`~ftcontrol.sim.ft_limits.FT_SEARCH`), computed once per key in this process."""
-    key = _key(sc, path, q0)
-    cert = _CACHE.get(key)
-    if cert is None:
-        cert = certify_limits(kin, path, q0, **FT_SEARCH)
-        _CACHE[key] = cert
-        while len(_CACHE) > CACHE_SIZE:
-            _CACHE.popitem(last=False)
-    else:
-        _CACHE.move_to_end(key)
-    return cert
+    return _CACHE.get_or_make(_key(sc, path, q0), lambda: certify_limits(kin, path, q0, **FT_SEARCH))

@@ -9,11 +9,10 @@ run sees bit-identical targets. Callers must treat a sample's arrays as read-onl
 
 from __future__ import annotations
 
-from collections import OrderedDict
-
 import numpy as np
 from numpy.typing import NDArray
 
+from ftcontrol.memo import LRUCache
 from ftcontrol.sim.path_specs import PathSpecBase
 from ftcontrol.sim.trajectories import Path, PathSample
 
@@ -51,7 +50,7 @@ class PathMemo:
         return p
 
 
-_MEMO: OrderedDict[tuple[str, bytes, bytes], PathMemo] = OrderedDict()
+_MEMO: LRUCache[tuple[str, bytes, bytes], PathMemo] = LRUCache(MAX_PATHS)
 
 
 def memo_path(spec: PathSpecBase, start_position: NDArray[np.float64], start_quat: NDArray[np.float64]) -> PathMemo:
@@ -63,12 +62,4 @@ def memo_path(spec: PathSpecBase, start_position: NDArray[np.float64], start_qua
     p0 = np.ascontiguousarray(start_position, dtype=np.float64)
     q0 = np.ascontiguousarray(start_quat, dtype=np.float64)
     key = (f"{type(spec).__qualname__}:{spec.model_dump_json()}", p0.tobytes(), q0.tobytes())
-    memo = _MEMO.get(key)
-    if memo is None:
-        memo = PathMemo(spec.build(p0, q0))
-        _MEMO[key] = memo
-        if len(_MEMO) > MAX_PATHS:
-            _MEMO.popitem(last=False)
-    else:
-        _MEMO.move_to_end(key)
-    return memo
+    return _MEMO.get_or_make(key, lambda: PathMemo(spec.build(p0, q0)))

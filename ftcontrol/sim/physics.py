@@ -5,7 +5,6 @@ actuators and its joint speed limits (see :mod:`ftcontrol.sim.simulation`)."""
 from __future__ import annotations
 
 import copy
-from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -16,6 +15,7 @@ from numpy.typing import NDArray
 
 from ftcontrol.core.kinematics import ArmKinematics, load_model
 from ftcontrol.errors import InputError, ModelError, ScenarioError
+from ftcontrol.memo import LRUCache, file_stamp
 from ftcontrol.sim.scenario import Scenario
 
 __all__ = [
@@ -91,13 +91,6 @@ class _Actuation:
     ff: NDArray[np.float64]  # kv / kp of position servos (velocity feed-forward, s)
     kp: float = 1000.0
     kd: float = 50.0
-
-    def split(self, kind: int) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
-        """Actuator ids and joint indices of the actuators of one kind (computed once)."""
-        cache: dict[int, tuple[NDArray[np.int64], NDArray[np.int64]]] = self.__dict__.setdefault("_split", {})
-        if kind not in cache:
-            cache[kind] = (self.act_ids[self.kind == kind], np.flatnonzero(self.kind == kind))
-        return cache[kind]
 
 
 def _actuators_for(model: mujoco.MjModel, kin: ArmKinematics, source: str) -> _Actuation:
@@ -178,40 +171,34 @@ def scenario_kinematics(sc: Scenario) -> tuple[mujoco.MjModel, ArmKinematics]:
         raise type(exc)(exc.detail, source=sc.source, field=f"[model].{exc.field or 'path'}") from None
 
 
-_ARMS: OrderedDict[tuple[object, ...], tuple[mujoco.MjModel, tuple[str, ...]]] = OrderedDict()
-"""Per-process cache: a model file's arm compiled with brakes, and its joint names."""
-
 MAX_ARMS = 8
 """Compiled arms kept per process (least recently used dropped first)."""
+
+_ARMS: LRUCache[tuple[object, ...], tuple[mujoco.MjModel, tuple[str, ...]]] = LRUCache(MAX_ARMS)
+"""Per-process cache: a model file's arm compiled with brakes, and its joint names."""
 
 
 def _arm_key(sc: Scenario) -> tuple[object, ...] | None:
     """What identifies a compiled arm: the model file (path, size, modification time) and
     the ``[model]`` table; None when the file cannot be read (the uncached path says why)."""
     try:
-        st = sc.model_path.stat()
+        stamp = file_stamp(sc.model_path)
     except OSError:
         return None
     m = sc.model
-    return (str(sc.model_path.resolve()), st.st_size, st.st_mtime_ns, m.site, m.task, m.scale,
-            None if m.joints is None else tuple(m.joints))
+    return (*stamp, m.site, m.task, m.scale, None if m.joints is None else tuple(m.joints))
 
 
 def _load_arm(sc: Scenario) -> tuple[mujoco.MjModel, ArmKinematics, NDArray[np.int64]]:
     """The model compiled with one brake per arm joint (a private copy: the simulation
     changes it), the arm's kinematics and the brake ids. The compiled model is cached per
     process, so that the cells of a campaign do not parse and compile it again."""
-    key = _arm_key(sc)
-    hit = _ARMS.get(key) if key is not None else None
-    if hit is None:
+    def compile_arm() -> tuple[mujoco.MjModel, tuple[str, ...]]:
         base_model, kin0 = scenario_kinematics(sc)
-        hit = (_compile_with_brakes(sc.model_path, kin0.joint_names, float(base_model.opt.timestep)), tuple(kin0.joint_names))
-        if key is not None:
-            _ARMS[key] = hit
-            if len(_ARMS) > MAX_ARMS:
-                _ARMS.popitem(last=False)
-    elif key is not None:
-        _ARMS.move_to_end(key)
+        return _compile_with_brakes(sc.model_path, kin0.joint_names, float(base_model.opt.timestep)), tuple(kin0.joint_names)
+
+    key = _arm_key(sc)
+    hit = compile_arm() if key is None else _ARMS.get_or_make(key, compile_arm)
     model = copy.copy(hit[0])
     kin = ArmKinematics(model, sc.model.site, sc.model.task, sc.model.scale, list(hit[1]))
     brake_ids = np.asarray(

@@ -214,13 +214,18 @@ MAX_DETECTION_DELAY = 3600.0
 """Largest ``--detection-delay`` (s), as in ``[[failures]] detection_delay``."""
 
 
+def _parse_choices(value: str | Sequence[str], choices: Sequence[str], field: str) -> list[str]:
+    """A comma list (or sequence) of distinct names among ``choices``, for option ``field``."""
+    items = [x.strip() for x in value.split(",")] if isinstance(value, str) else list(value)
+    items = [x for x in items if x]
+    if not items or any(x not in choices for x in items) or len(set(items)) != len(items):
+        raise InputError(f"give distinct names among {', '.join(choices)}, got {value!r}", field=field)
+    return items
+
+
 def parse_modes(modes: str | Sequence[str]) -> list[str]:
     """``--modes``: a comma list of :data:`MODES`."""
-    items = [x.strip() for x in modes.split(",")] if isinstance(modes, str) else list(modes)
-    items = [x for x in items if x]
-    if not items or any(x not in MODES for x in items) or len(set(items)) != len(items):
-        raise InputError(f"give distinct names among {', '.join(MODES)}, got {modes!r}", field="--modes")
-    return items
+    return _parse_choices(modes, MODES, "--modes")
 
 
 def detection_delays(modes: Sequence[str], delay: float | None) -> dict[str, float]:
@@ -240,11 +245,7 @@ def detection_delays(modes: Sequence[str], delay: float | None) -> dict[str, flo
 
 def parse_starts(starts: str | Sequence[str]) -> list[str]:
     """``--starts``: a comma list of :data:`STARTS`."""
-    items = [x.strip() for x in starts.split(",")] if isinstance(starts, str) else list(starts)
-    items = [x for x in items if x]
-    if not items or any(x not in STARTS for x in items) or len(set(items)) != len(items):
-        raise InputError(f"give distinct names among {', '.join(STARTS)}, got {starts!r}", field="--starts")
-    return items
+    return _parse_choices(starts, STARTS, "--starts")
 
 
 def _check_tasks(sc: Scenario, tasks: int, seed: int) -> None:

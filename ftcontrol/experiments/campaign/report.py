@@ -22,6 +22,7 @@ from ftcontrol.experiments.campaign.evaluation import (
     write_tolerance_plot,
 )
 from ftcontrol.experiments.campaign.heatmaps import cell_coordinates, heatmap_grid, shared_scale, write_heatmap
+from ftcontrol.experiments.campaign.statistics import mcnemar_exact_p
 from ftcontrol.experiments.campaign.store import flag, num, read_manifest, read_results
 from ftcontrol.io.atomic import atomic_write_text
 
@@ -32,13 +33,9 @@ Row = dict[str, str]
 
 # ---------------------------------------------------------------------------- statistics
 def sign_test_p(wins: int, losses: int) -> float:
-    """Two-sided exact sign test p-value for ``wins`` vs ``losses`` (ties dropped)."""
-    n = wins + losses
-    if n == 0:
-        return 1.0
-    k = min(wins, losses)
-    tail = sum(math.comb(n, i) for i in range(k + 1)) / 2.0**n
-    return min(1.0, 2.0 * tail)
+    """Two-sided exact sign test p-value for ``wins`` vs ``losses`` (ties dropped): the same
+    binomial test as the exact McNemar test on discordant counts."""
+    return mcnemar_exact_p(wins, losses)
 
 
 def _percentile(vals: Sequence[float], q: float) -> float:

@@ -129,16 +129,21 @@ def _svd_measures(A, rtol, atol):  # type: ignore[no-untyped-def]  # pragma: no 
 
 
 @njit(cache=True, nogil=True)
+def _null_weight_column(V2, u, i, W):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
+    """Column ``i`` of ``W``: ``W[c, i] = V2[c] . u_i`` (``V2`` ``(n, k)``, ``u`` ``(n, k)``)."""
+    for c in range(V2.shape[0]):
+        acc = 0.0
+        for j in range(V2.shape[1]):
+            acc += V2[c, j] * u[i, j]
+        W[c, i] = acc
+
+
+@njit(cache=True, nogil=True)
 def _dr(pinv, H, V2, u, out):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
     n, m = pinv.shape
-    k = V2.shape[1]
     W = np.zeros((n, n))  # W[c, i] = V2[c] . u[i]
-    for c in range(n):
-        for i in range(n):
-            acc = 0.0
-            for j in range(k):
-                acc += V2[c, j] * u[i, j]
-            W[c, i] = acc
+    for i in range(n):
+        _null_weight_column(V2, u, i, W)
     for kk in range(n):
         for i in range(n):
             acc = 0.0

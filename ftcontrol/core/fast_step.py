@@ -27,7 +27,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from ftcontrol.core.fast import _svd_measures, njit
+from ftcontrol.core.fast import _null_weight_column, _svd_measures, njit
 from ftcontrol.core.gradients import R_DIRECTION
 
 __all__ = ["PROJECTOR_FORM_N", "box_bounds", "descendant_end", "floor_near", "measures_dr"]
@@ -108,7 +108,6 @@ def _h(kk, a, c, rows, scale, dofw, end, jac):  # type: ignore[no-untyped-def]  
 def _weights(J, pinv, V2, u, r):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
     """``W[c, i] = V2[c] . u_i`` (from ``P = I - J^+ J`` above PROJECTOR_FORM_N joints)."""
     m, n = J.shape
-    k = V2.shape[1]
     W = np.empty((n, n))  # W[c, i] = V2[c] . u[i]
     if n > PROJECTOR_FORM_N:
         for c in range(n):  # P = I - J^+ J, W[c, i] = P[c, i] / r_i
@@ -119,18 +118,10 @@ def _weights(J, pinv, V2, u, r):  # type: ignore[no-untyped-def]  # pragma: no c
                 W[c, i] = ((1.0 if c == i else 0.0) - acc) / max(r[i], R_DIRECTION)
         for i in range(n):
             if r[i] <= R_DIRECTION:
-                for c in range(n):
-                    acc = 0.0
-                    for j in range(k):
-                        acc += V2[c, j] * u[i, j]
-                    W[c, i] = acc
+                _null_weight_column(V2, u, i, W)
     else:
-        for c in range(n):
-            for i in range(n):
-                acc = 0.0
-                for j in range(k):
-                    acc += V2[c, j] * u[i, j]
-                W[c, i] = acc
+        for i in range(n):
+            _null_weight_column(V2, u, i, W)
     return W
 
 

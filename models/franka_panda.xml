@@ -13,7 +13,7 @@
   <option timestep="0.002" integrator="implicitfast"/>
   <visual><global offwidth="1280" offheight="720"/></visual>
   <asset>
-    <texture name="grid" type="2d" builtin="checker" rgb1="0.2 0.3 0.4" rgb2="0.1 0.15 0.2" width="512" height="512" mark="edge" markrgb="0.3 0.4 0.5"/>
+    <texture name="grid" type="2d" builtin="checker" rgb1="0.2 0.3 0.4" rgb2="0.1 0.15 0.2" width="128" height="128" mark="edge" markrgb="0.3 0.4 0.5"/>
     <material name="grid" texture="grid" texrepeat="8 8" texuniform="true" reflectance="0.1"/>
   </asset>
   <default>

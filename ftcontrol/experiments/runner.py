@@ -14,7 +14,7 @@ from ftcontrol.sim.start_search import start_measure
 from ftcontrol.sim.trace import RunTrace
 from ftcontrol.sim.scenario import Scenario
 from ftcontrol.sim.simulation import Simulation, build_simulation
-from ftcontrol.io.atomic import atomic_write_json
+from ftcontrol.io.atomic import atomic_path, atomic_write_json, json_text
 from ftcontrol.io.signals import Interrupted, deferred, pending, raise_if_pending
 from ftcontrol.io.summary import summarize
 
@@ -150,9 +150,12 @@ def run_scenario(
         placed = _close_streamer(streamer, sim, out_dir, rec, complete=sim.complete, wait=False)
         rec = rec.trim()
         summary = summary_of(sim, rec)
-        placed()
-        if summary_path is not None:
-            atomic_write_json(summary_path, summary)
+        if summary_path is None:
+            placed()
+        else:  # written meanwhile too; replaces the "running" summary once the recording is in place
+            with atomic_path(summary_path) as tmp:
+                tmp.write_text(json_text(summary), encoding="utf-8")
+                placed()
     rrd_path = out_dir / RRD_NAME if (streamer is not None and out_dir is not None and log) else None
     if not sim.complete:
         raise Interrupted(pending() or int(signal.SIGINT))
@@ -226,7 +229,7 @@ def _close_streamer(
     if streamer is None:
         return lambda: None
     try:
-        streamer.send(rec, streamer.sent, rec.size, rec.failures)
+        streamer.send(rec, streamer.sent, rec.size, rec.failures)  # its flush overlaps the closing part
     finally:
         streamer.finish(complete=complete, steps=rec.size, wait=wait)
 

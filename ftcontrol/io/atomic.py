@@ -19,7 +19,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-__all__ = ["atomic_path", "atomic_write_bytes", "atomic_write_json", "atomic_write_text"]
+__all__ = ["atomic_path", "atomic_write_bytes", "atomic_write_json", "atomic_write_text", "json_text"]
 
 _FILE_MODE = 0o644
 
@@ -61,6 +61,11 @@ def atomic_write_text(path: str | Path, text: str, *, encoding: str = "utf-8") -
     return atomic_write_bytes(path, text.encode(encoding))
 
 
+def json_text(obj: Any) -> str:
+    """``obj`` as the JSON text of :func:`atomic_write_json` (indent 2, NaN refused, trailing newline)."""
+    return json.dumps(obj, indent=2, allow_nan=False) + "\n"
+
+
 def atomic_write_json(path: str | Path, obj: Any) -> Path:
     """Write ``obj`` as JSON (indent 2, NaN refused, trailing newline) atomically."""
-    return atomic_write_text(path, json.dumps(obj, indent=2, allow_nan=False) + "\n")
+    return atomic_write_text(path, json_text(obj))

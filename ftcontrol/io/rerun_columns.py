@@ -33,7 +33,7 @@ from numpy.typing import ArrayLike
 
 from ftcontrol.memo import LRUCache
 
-__all__ = ["Components", "Send", "StaticLog", "TimeIndex", "columns_of", "many_scalars", "many_transforms3d",
+__all__ = ["Components", "Send", "StaticLog", "TimeIndex", "any_values", "batches_of", "columns_of", "many_scalars", "many_transforms3d",
            "owned_array", "points3d", "scalars", "sender", "static_batches", "static_logger", "strips3d", "transforms3d"]
 
 
@@ -260,3 +260,49 @@ def static_batches(key: Hashable, make: Callable[[], Any]) -> list[Any]:
         return batches
 
     return _STATIC.get_or_make(key, build)
+
+
+class _Batch:
+    """A described component batch whose Arrow array is built (what a static log takes)."""
+
+    __slots__ = ("array", "descriptor")
+
+    def __init__(self, descriptor: Any, array: pa.Array) -> None:
+        self.descriptor, self.array = descriptor, array
+
+    def component_descriptor(self) -> Any:
+        return self.descriptor
+
+    def as_arrow_array(self) -> pa.Array:
+        return self.array
+
+
+def batches_of(components: Components) -> list[Any]:
+    """Components as the batches a static log takes (:func:`static_logger`): the columns of
+    one row (``points3d``, ``transforms3d``, ``strips3d`` of one row) logged statically."""
+    return [_Batch(d, a.flatten()) for d, a in components.items()]
+
+
+_ANY_TYPES: dict[type, tuple[pa.DataType, Any]] = {  # Arrow type, a sample value
+    bool: (pa.bool_(), True), int: (pa.int64(), 1), float: (pa.float64(), 1.0), str: (pa.string(), "x")}
+_ANY_SAMPLES: dict[str, Any] = {k.__name__: v for k, (_, v) in _ANY_TYPES.items()}
+
+
+@cache
+def _any_descriptor(name: str, kind: str) -> Any:
+    """The descriptor ``rr.AnyValues`` gives a value ``name`` of the Python type named ``kind``."""
+    (batch,) = rr.AnyValues(**{name: _ANY_SAMPLES[kind]}).as_component_batches()
+    return batch.component_descriptor()
+
+
+def any_values(**values: bool | int | float | str) -> list[Any]:
+    """The component batches of ``rr.AnyValues(**values)`` (one value each: bool, int,
+    float or str), without the SDK's per-value type inference: the descriptors are taken
+    from the SDK once per name and type, the one-element arrays built by Arrow."""
+    out: list[Any] = []
+    for name, v in values.items():
+        kind = type(v)
+        if kind not in _ANY_TYPES:
+            raise TypeError(f"{name}: {kind.__name__} is not one of bool, int, float, str")
+        out.append(_Batch(_any_descriptor(name, kind.__name__), pa.array([v], type=_ANY_TYPES[kind][0])))
+    return out

@@ -167,7 +167,7 @@ def write_recording(
         target_path_points=target_path_points, expected_steps=T, geometry=geometry,
     )
     try:
-        streamer.send(record, 0, T, record.failures)
+        streamer.send(record, 0, T, record.failures, flush=False)  # finish flushes
     except BaseException:
         streamer.close()
         raise

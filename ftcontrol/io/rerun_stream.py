@@ -58,6 +58,9 @@ APPLICATION_ID = "ftcontrol"
 """Rerun application id of every recording written here."""
 
 INCOMPLETE_MESSAGE = "run interrupted: recording incomplete"
+
+_PROPERTY_ENTITY = "/__properties/ftcontrol"
+"""Where ``RecordingStream.send_property("ftcontrol", ...)`` logs (statically)."""
 """Text of the ERROR entry written at the last time of an incomplete run."""
 
 # A qualitative palette (Tableau 10) for per-joint series, as RGB.
@@ -154,9 +157,9 @@ class RecordingStreamer:
         self._styled: set[str] = set()
         self._events_sent: set[tuple[str, str]] = set()
         self._last_time: float | None = None
-        # the batcher writes what was sent within 8 ms (not 200): a chunk reaches the file while
-        # the next one is simulated without a flush call of its own
-        self.rec = rr.RecordingStream(APPLICATION_ID, batcher_config=rr.ChunkBatcherConfig.LOW_LATENCY())
+        # the default batcher (it wakes every 200 ms, not every 8: a waking thread slows the
+        # simulation); each chunk reaches the file by the flush started after it is sent
+        self.rec = rr.RecordingStream(APPLICATION_ID, batcher_config=rr.ChunkBatcherConfig.DEFAULT())
         self.rec.set_log_tick_enabled(False)
         self.rec.set_log_time_enabled(False)
         sinks: list[Any] = []
@@ -191,37 +194,39 @@ class RecordingStreamer:
         rec = self.rec
         rec.send_recording_name(recording_name)
         self._properties(complete=False, steps=0)  # the blueprint goes with the first chunk (framed on it)
-        rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        self._log_static("world", cols.static_batches(("world",), lambda: rr.ViewCoordinates.RIGHT_HAND_Z_UP))
 
     def _properties(self, *, complete: bool, steps: int) -> None:
-        self.rec.send_property(
-            "ftcontrol",
-            rr.AnyValues(
-                model_path=str(self.model_path), site=self.kin.site_name, task=str(self.kin.task),
-                joints=",".join(self.names), control_steps=int(steps), complete=bool(complete),
-            ),
-        )
+        """The recording's ``ftcontrol`` property (what :func:`~ftcontrol.io.rerun_read` reads back)."""
+        self._log_static(_PROPERTY_ENTITY, cols.any_values(
+            model_path=str(self.model_path), site=self.kin.site_name, task=str(self.kin.task),
+            joints=",".join(self.names), control_steps=int(steps), complete=bool(complete)))
 
-    def _first_chunk(self, record: RunTrace, t: FloatArray, start: int, stop: int) -> None:
-        """Geometry, static bodies and target path (once, with the first rows)."""
-        rec = self.rec
+    def _first_chunk(self, record: RunTrace, start: int, stop: int, replay: Any) -> None:
+        """Geometry, static bodies and target path (once, with the first rows; ``replay``:
+        the chunk's body poses, whose first row places the bodies no arm joint moves)."""
+        log = self._log_static
         if self.geometry:
-            self._bodies = send_model_geometry(rec, self.model)
-            replay = replay_kinematics(self.model, self.kin, _f64(record.q[start:start + 1]), self._replay)
-            for b, entity in enumerate(self._bodies):
-                if not self._moving[b] and replay.rows.size:
-                    rec.log(entity, rr.Transform3D(translation=replay.xpos[0, b], quaternion=replay.xquat_xyzw[0, b]),
-                            static=True)
+            self._bodies = send_model_geometry(self.rec, self.model)
+            if replay.rows.size:
+                fixed = np.flatnonzero(~self._moving)
+                columns = cols.many_transforms3d(replay.xpos[:1, fixed].transpose(1, 0, 2),
+                                                 replay.xquat_xyzw[:1, fixed].transpose(1, 0, 2))
+                for b, body_columns in zip(fixed, columns):
+                    log(self._bodies[b], cols.batches_of(body_columns))
         elif not self._bodies:
             self._bodies = body_entities(self.model)
         pts = _f64(record.target_pos[start:stop] if self.path_points is None else self.path_points).reshape(-1, 3)
         pts = pts[np.all(np.isfinite(pts), axis=1)]
         if pts.shape[0] >= 2:
-            rec.log("world/target_path", rr.LineStrips3D([pts], colors=[_TARGET_PATH_COLOR],
-                                                         radii=rr.Radius.ui_points(1.5)), static=True)
+            style = cols.static_batches(("target_path",), lambda: rr.LineStrips3D.from_fields(
+                colors=[_TARGET_PATH_COLOR], radii=rr.Radius.ui_points(1.5)))
+            log("world/target_path", [*cols.batches_of(cols.strips3d(pts, [pts.shape[0]])), *style])
         elif pts.shape[0] == 1:
-            rec.log("world/target_path", rr.Points3D(pts, colors=[_TARGET_PATH_COLOR], radii=self.marker_radius),
-                    static=True)
+            radius = self.marker_radius
+            style = cols.static_batches(("target_point", radius), lambda: rr.Points3D.from_fields(
+                colors=[_TARGET_PATH_COLOR], radii=radius))
+            log("world/target_path", [*cols.batches_of(cols.points3d(pts)), *style])
         self._frame_pts.append(pts)
 
     def _send_view(self) -> None:
@@ -256,8 +261,11 @@ class RecordingStreamer:
             self._log_static(entity, cols.static_batches(key, make))
 
     # ------------------------------------------------------------------ chunks
-    def send(self, record: RunTrace, start: int, stop: int, events: Sequence[FailureEvent] = ()) -> None:
-        """Send rows ``[start, stop)`` of ``record`` (and the failure events known so far)."""
+    def send(self, record: RunTrace, start: int, stop: int, events: Sequence[FailureEvent] = (), *,
+             flush: bool = True) -> None:
+        """Send rows ``[start, stop)`` of ``record`` (and the failure events known so far),
+        then flush them in the background (``flush=False``: the last rows, which
+        :meth:`finish` flushes)."""
         if stop <= start:
             return
         # the previous chunk's flush started a chunk of simulation ago: wait until it is done
@@ -265,12 +273,12 @@ class RecordingStreamer:
         self._flusher.wait()
         t = _f64(record.t)
         first = start == 0 or self._last_time is None
+        replay = replay_kinematics(self.model, self.kin, _f64(record.q[start:stop]), self._replay)
         if first:
             self.B = segment_length(self.expected_steps, stop - start)
-            self._first_chunk(record, t, start, stop)
+            self._first_chunk(record, start, stop, replay)
         tc = t[start:stop]
         index = cols.TimeIndex(TIMELINE, tc)  # shared by every entity with a row per step
-        replay = replay_kinematics(self.model, self.kin, _f64(record.q[start:stop]), self._replay)
         self._frame_pts.append(framing_points(self.model, self.kin, replay, _f64(record.ee_pos[start:stop]), samples=8,
                                               body_ids=self._arm_ids))
         if first:
@@ -283,7 +291,8 @@ class RecordingStreamer:
         self._last_time = float(tc[-1])
         self.sent = stop
         self._record = record
-        self._flusher.start()  # written while the next chunk is simulated
+        if flush:
+            self._flusher.start()  # written while the next chunk is simulated
 
     def _rows_index(self, tc: FloatArray, index: cols.TimeIndex, rows: NDArray[np.int64] | None) -> cols.TimeIndex:
         """The time index of ``rows`` of the chunk (the shared one for every row: None)."""

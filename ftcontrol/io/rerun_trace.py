@@ -7,6 +7,10 @@ and at row ``j`` holds the finite points ``[s, j]``. The strip is updated every
 :data:`TRACE_STRIDE` rows (and at each segment's and chunk's last row): the viewer redraws
 it at a fraction of the control rate, and the data sent shrinks as much. The data of the
 run is ``O(T B / TRACE_STRIDE)`` instead of ``O(T^2)``.
+
+``B`` is at least :data:`MIN_SEGMENT` rows: what a segment costs to send (an entity, its
+style, its chunk in the file's index) is more than its data up to that length, so a run of
+a few hundred steps is one to four segments.
 """
 
 from __future__ import annotations
@@ -18,17 +22,21 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["TRACE_STRIDE", "SegmentRows", "segment_length", "segment_rows"]
+__all__ = ["MIN_SEGMENT", "TRACE_STRIDE", "SegmentRows", "segment_length", "segment_rows"]
 
 TRACE_STRIDE = 5
 """The end-effector trace is updated every this many control steps (20 Hz at 100 Hz)."""
 
+MIN_SEGMENT = 256
+"""The fewest rows of a segment (a 256-row segment sends at most 52 strips of up to 256 points)."""
+
 
 def segment_length(expected_steps: int, chunk: int) -> int:
-    """The segment length ``B`` (rows): ``sqrt(T)`` (at least 64), rounded up to a whole
-    number of chunks when the run is streamed in chunks of at most ``max(4 sqrt(T), 256)``
-    rows, so that each chunk extends a single segment (one entity to send per chunk)."""
-    b0 = max(64, int(math.ceil(math.sqrt(max(expected_steps, 1)))))
+    """The segment length ``B`` (rows): ``sqrt(T)`` (at least :data:`MIN_SEGMENT`), rounded
+    up to a whole number of chunks when the run is streamed in chunks of at most
+    ``max(4 sqrt(T), 256)`` rows, so that each chunk extends a single segment (one entity to
+    send per chunk)."""
+    b0 = max(MIN_SEGMENT, int(math.ceil(math.sqrt(max(expected_steps, 1)))))
     streamed = 0 < chunk < expected_steps and chunk <= max(4 * b0, 256)
     return chunk * int(math.ceil(b0 / chunk)) if streamed else b0
 

@@ -56,11 +56,12 @@ class BlueprintSender:
         self._stream: rr.RecordingStream | None = None
         self._eye_path = ""
         self._time = 0
+        self._framing: Framing | None = None
         self.sent = False
 
     def send(self, framing: Framing | None) -> None:
         """The whole blueprint, its 3D camera on ``framing`` (None: Rerun's default)."""
-        self.sent = True
+        self.sent, self._framing = True, framing
         try:
             stream = self._blueprint_stream()
             chunks, view_path = layout_chunks(self.application_id, self.has_orientation)
@@ -74,12 +75,15 @@ class BlueprintSender:
         self._camera(framing)
 
     def reframe(self, framing: Framing | None) -> None:
-        """Point the 3D camera at ``framing`` (None: keep it), or :meth:`send` the blueprint
-        if it was not sent yet."""
+        """Point the 3D camera at ``framing`` (None, or the framing it has: keep it), or
+        :meth:`send` the blueprint if it was not sent yet."""
+        if framing is not None and framing == self._framing and self.sent:
+            return  # the same camera: nothing to send (a run sent in one chunk)
         if not self.sent or (self._stream is None and framing is not None):
             self.send(framing)
         elif framing is not None:
             self._time += 1
+            self._framing = framing
             self._camera(framing)
 
     def close(self) -> None:

@@ -125,6 +125,43 @@ def test_sender_and_static_logger_write_what_the_sdk_writes(tmp_path: Path) -> N
             assert mine.column(n).to_pylist() == batch.column(n).to_pylist(), (entity, n)
 
 
+def test_static_batches_and_properties_write_what_the_sdk_writes(tmp_path: Path) -> None:
+    """One-row columns logged statically (:func:`batches_of`) and the recording property of
+    :func:`any_values` are what ``rr.log(..., static=True)`` and ``send_property`` write."""
+    pts = RNG.normal(size=(12, 3))
+    props = {"model_path": "m.xml", "control_steps": 850, "complete": True, "gain": 0.25}
+    files = {}
+    for how in ("sdk", "fast"):
+        rec = rr.RecordingStream("ftcontrol-test")
+        rec.set_sinks(rr.FileSink(str(tmp_path / f"{how}.rrd")))
+        if how == "sdk":
+            rec.log("a/tf", rr.Transform3D(translation=pts[0], quaternion=[0.0, 0.6, 0.0, 0.8]), static=True)
+            rec.log("a/path", rr.LineStrips3D([pts], colors=[(1, 2, 3)]), static=True)
+            rec.log("a/p", rr.Points3D(pts[:1]), static=True)
+            rec.send_property("ftcontrol", rr.AnyValues(**props))
+        else:
+            log = cols.static_logger(rec)
+            log("a/tf", cols.batches_of(cols.transforms3d(pts[:1], [[0.0, 0.6, 0.0, 0.8]])))
+            log("a/path", [*cols.batches_of(cols.strips3d(pts, [12])),
+                           *cols.static_batches(("test-path",), lambda: rr.LineStrips3D.from_fields(colors=[(1, 2, 3)]))])
+            log("a/p", cols.batches_of(cols.points3d(pts[:1])))
+            log("/__properties/ftcontrol", cols.any_values(**props))
+        rec.flush()
+        rec.disconnect()
+        files[how] = {c.entity_path: c.to_record_batch() for c in RrdReader(tmp_path / f"{how}.rrd").stream()
+                      if c.entity_path.startswith(("/a/", "/__properties/"))}
+    assert files["sdk"].keys() == files["fast"].keys() == {"/a/tf", "/a/path", "/a/p", "/__properties/ftcontrol"}
+    for entity, batch in files["sdk"].items():
+        mine = files["fast"][entity]
+        names = sorted(n for n in batch.schema.names if n != "rerun.controls.RowId")
+        assert names == sorted(n for n in mine.schema.names if n != "rerun.controls.RowId"), entity
+        for n in names:
+            assert mine.column(n).to_pylist() == batch.column(n).to_pylist(), (entity, n)
+            assert mine.schema.field(n).metadata == batch.schema.field(n).metadata, (entity, n)
+    with pytest.raises(TypeError, match="bool, int, float, str"):
+        cols.any_values(bad=[1])
+
+
 FREE_BALL_XML = """
 <mujoco><worldbody>
  <body name="a" pos="0.1 0 0.2" quat="0.9 0.1 0.2 0.3"><freejoint/><geom size="0.1"/>
@@ -227,6 +264,7 @@ def test_blueprint_sent_once_and_reframed(tmp_path: Path, monkeypatch: pytest.Mo
     send.rec.set_sinks(rr.FileSink(str(out)))
     send.send(Framing((1.0, 2.0, 3.0), (0.0, 0.0, 0.0)))
     send.reframe(None)  # keeps the camera
+    send.reframe(Framing((1.0, 2.0, 3.0), (0.0, 0.0, 0.0)))  # the same camera: nothing sent
     send.reframe(Framing((4.0, 5.0, 6.0), (0.0, 0.0, 0.0)))
     send.close()
     send.rec.flush()
@@ -313,7 +351,7 @@ def test_streamed_recording_holds_the_trace(tmp_path: Path) -> None:
     segs = sorted(e for e in chunks if e.startswith("world/traced_path/"))
     joined = [np.asarray(column_rows(chunks[e], "LineStrips3D:strips")[1][-1][0]) for e in segs]
     np.testing.assert_allclose(np.concatenate([joined[0]] + [j[1:] for j in joined[1:]]), rec.ee_pos, atol=1e-6)
-    assert len(segs) == 5  # one per streamed chunk of 100 rows (sqrt(450) rounded up to a chunk)
+    assert len(segs) == 2  # B = 300 rows: MIN_SEGMENT (256 > sqrt(450)) rounded up to whole chunks of 100
     ev = rec.failures[0]
     for plot, arrays in (("w", (rec.w, rec.min_r)), ("q", (rec.q,)), ("r", None)):
         for what, tm in (("locked", ev.time), ("detected", ev.detected_time)):

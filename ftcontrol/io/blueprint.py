@@ -12,8 +12,8 @@ the time-series plots, and the timeline they use.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Mapping, Sequence
-from typing import NamedTuple
+from collections.abc import Callable, Hashable, Iterable, Mapping, Sequence
+from typing import Any, NamedTuple
 
 import numpy as np
 import rerun as rr
@@ -169,6 +169,8 @@ def send_failure_marks(
     rec: rr.RecordingStream,
     failures: Sequence[tuple[str, float, float]],
     spans: Mapping[str, Sequence[NDArray[np.float64]]],
+    *,
+    style: Callable[[str, Hashable, Callable[[], Any]], None] | None = None,
 ) -> None:
     """Vertical failure marks on every plot of :data:`PLOTS`.
 
@@ -177,8 +179,14 @@ def send_failure_marks(
         failures: ``(joint, failure time, detection time)`` (s) of each failure.
         spans: for each plot key, the arrays it shows (the mark spans their finite range;
             ``r`` and ``slack`` always span ``[0, 1]``).
+        style: ``style(entity, key, make)`` sends the style archetype ``make()`` of an
+            entity (built once per ``key``); None: each is logged statically here.
     """
     send, log = sender(rec), static_logger(rec)
+    if style is None:
+        def style(entity: str, key: Hashable, make: Callable[[], Any]) -> None:
+            log(entity, static_batches(key, make))
+
     for plot in PLOTS:
         lo, hi = (0.0, 1.0) if plot in ("r", "slack") else _span(spans.get(plot, ()))
         for joint, t_fail, t_det in failures:
@@ -188,6 +196,6 @@ def send_failure_marks(
             for what, tm, color in marks:
                 entity = f"marks/{plot}/{joint}_{what}"
                 name = f"{joint} {what}"
-                log(entity, static_batches(("mark", name, color), lambda: rr.SeriesLines(
-                    names=name, colors=[color], widths=1.5, aggregation_policy="minmax")))
+                style(entity, ("mark", name, color), lambda: rr.SeriesLines(
+                    names=name, colors=[color], widths=1.5, aggregation_policy="minmax"))
                 send(entity, TimeIndex(TIMELINE, [tm, tm]), scalars([lo, hi]))

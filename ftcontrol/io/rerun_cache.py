@@ -10,6 +10,9 @@ call (they take that recording's identity). :func:`static_per_entity` folds what
 logged for each entity into one static chunk: a recording's cost (to write, to index in
 the file's footer) grows with its number of chunks. :class:`ChunkCache` keeps the last few, by a
 key that identifies the content (:func:`array_digest` of everything it is built from).
+:func:`static_chunk` makes the static chunk of a style (component batches that are the same
+for every run: colours, radii, series names) once per entity and style, so that a
+recording's styles go out in one :func:`rerun.send_chunks` call instead of one log each.
 """
 
 from __future__ import annotations
@@ -27,7 +30,9 @@ from rerun.chunk import Chunk, RrdReader
 
 from ftcontrol.memo import LRUCache
 
-__all__ = ["ChunkCache", "array_digest", "recorded_chunks", "static_per_entity"]
+_METADATA_KEYS = (("archetype", b"rerun:archetype"), ("component_type", b"rerun:component_type"))
+
+__all__ = ["ChunkCache", "array_digest", "recorded_chunks", "static_chunk", "static_per_entity"]
 
 
 def array_digest(parts: Iterable[Any]) -> bytes:
@@ -97,3 +102,28 @@ class ChunkCache(LRUCache[bytes, tuple[Chunk, ...]]):
             return static_per_entity(chunks) if static else chunks
 
         return self.get_or_make(key, build)
+
+
+_STATIC_CHUNKS: LRUCache[tuple[str, Any], Chunk] = LRUCache(512)
+
+
+def _static_chunk_of(entity: str, batches: list[Any]) -> Chunk:
+    """The one-row static chunk of ``batches`` (described component batches) at ``entity``:
+    what ``rr.log(entity, batches, static=True)`` writes (the same columns and metadata)."""
+    fields, arrays = [], []
+    for b in batches:
+        desc, values = b.component_descriptor(), b.as_arrow_array()
+        meta = {b"rerun:kind": b"data", b"rerun:component": desc.component.encode()}
+        meta.update({k: str(getattr(desc, a)).encode() for a, k in _METADATA_KEYS if getattr(desc, a, None)})
+        column = pa.ListArray.from_arrays(pa.array([0, len(values)], pa.int32()), values)
+        fields.append(pa.field(desc.component, column.type, metadata=meta))
+        arrays.append(column)
+    (chunk,) = Chunk.from_record_batch(pa.RecordBatch.from_arrays(arrays, schema=pa.schema(fields)), index=None,
+                                       entity_path=entity)
+    return chunk
+
+
+def static_chunk(entity: str, key: Any, batches: Callable[[], list[Any]]) -> Chunk:
+    """The static chunk of the style ``batches()`` at ``entity``, built once per
+    ``(entity, key)`` in this process (the last 512 kept)."""
+    return _STATIC_CHUNKS.get_or_make((entity, key), lambda: _static_chunk_of(entity, batches()))

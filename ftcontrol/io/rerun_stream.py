@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import math
 import threading
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Hashable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -40,6 +40,8 @@ from numpy.typing import NDArray
 from ftcontrol.core.kinematics import ArmKinematics
 from ftcontrol.io import rerun_columns as cols
 from ftcontrol.io.blueprint import TIMELINE, frame_points, send_failure_marks
+from ftcontrol.io.rerun_cache import static_chunk
+from ftcontrol.io.rerun_events import detection_text, failure_text
 from ftcontrol.io.rerun_flush import BackgroundFlush
 from ftcontrol.io.rerun_replay import PoseReplay
 from ftcontrol.io.rerun_trace import TRACE_STRIDE, segment_length, segment_rows
@@ -58,10 +60,10 @@ APPLICATION_ID = "ftcontrol"
 """Rerun application id of every recording written here."""
 
 INCOMPLETE_MESSAGE = "run interrupted: recording incomplete"
+"""Text of the ERROR entry written at the last time of an incomplete run."""
 
 _PROPERTY_ENTITY = "/__properties/ftcontrol"
 """Where ``RecordingStream.send_property("ftcontrol", ...)`` logs (statically)."""
-"""Text of the ERROR entry written at the last time of an incomplete run."""
 
 # A qualitative palette (Tableau 10) for per-joint series, as RGB.
 _PALETTE: tuple[tuple[int, int, int], ...] = (
@@ -73,28 +75,6 @@ _TARGET_COLOR = (0, 200, 255)
 _TARGET_PATH_COLOR = (120, 200, 255)
 _TRACE_COLOR = (255, 170, 0)
 _FAILURE_COLOR = (230, 20, 20)
-
-
-def failure_text(ev: FailureEvent, r_txt: str) -> str:
-    """The ``events`` entry at a failure: a locked joint's lock angle; a free joint's angle
-    when its actuator was released (it swings from there until detection)."""
-    if ev.mode == "free":
-        return (f"joint {ev.joint} free-swinging at t={ev.time:.2f} s (actuator released, no torque), "
-                f"failure angle {ev.failure_angle:.2f} rad, r={r_txt} before failure")
-    return f"joint {ev.joint} {ev.mode} at t={ev.time:.2f} s, angle {ev.locked_angle:.2f} rad, r={r_txt} before failure"
-
-
-def detection_text(ev: FailureEvent) -> str:
-    """The ``events`` entry at a delayed detection; for a free joint, where its brake locked
-    it and how far it swung from the failure angle (or that it stays passive)."""
-    text = (f"controller detected the failure of joint {ev.joint} at t={ev.detected_time:.2f} s "
-            f"(delay {ev.detected_time - ev.time:.3f} s)")
-    if ev.mode != "free":
-        return text
-    if not math.isfinite(ev.locked_angle):
-        return text + f"; no brake: the free joint stays passive (failed at {ev.failure_angle:.2f} rad)"
-    return (text + f"; brake locked it at {ev.locked_angle:.2f} rad after a swing of "
-            f"{ev.locked_angle - ev.failure_angle:+.3f} rad from the failure angle {ev.failure_angle:.2f} rad")
 
 
 def _joint_color(i: int) -> tuple[int, int, int]:
@@ -155,6 +135,7 @@ class RecordingStreamer:
         self.failure_radius = max(0.08, 0.035 * reach)
         self.has_ori = bool(kinematics.task.has_orientation)
         self._styled: set[str] = set()
+        self._pending: list[Any] = []  # static chunks of styles, sent with the chunk's data (_send_styles)
         self._events_sent: set[tuple[str, str]] = set()
         self._last_time: float | None = None
         # the default batcher (it wakes every 200 ms, not every 8: a waking thread slows the
@@ -241,7 +222,7 @@ class RecordingStreamer:
         if self._failures and rec is not None:
             fails = [(j, t, d) for j, (t, d) in sorted(self._failures.items(), key=lambda x: x[1])]
             spans = {"w": [rec.w[:n], rec.min_r[:n]], "tracking": [rec.pos_err[:n], rec.ori_err[:n]], "q": [rec.q[:n]]}
-            send_failure_marks(self.rec, fails, spans)
+            send_failure_marks(self.rec, fails, spans, style=self._style)
 
     def _flush(self, timeout: float) -> None:
         """Flush the sinks; a dead file writer (a full disk) becomes a :class:`RecordingWriteError`."""
@@ -253,12 +234,21 @@ class RecordingStreamer:
             self.failed = RecordingWriteError(f"cannot write the recording {self.path}: {exc} (is the disk full?)")
             raise self.failed from None
 
-    def _style(self, entity: str, key: tuple[Any, ...], make: Callable[[], Any]) -> None:
+    def _style(self, entity: str, key: Hashable, make: Callable[[], Any]) -> None:
         """Log the archetype ``make()`` as the entity's static style, once per recording
         (built once per process and ``key``: :func:`~ftcontrol.io.rerun_columns.static_batches`)."""
         if entity not in self._styled:
             self._styled.add(entity)
-            self._log_static(entity, cols.static_batches(key, make))
+            try:
+                self._pending.append(static_chunk(entity, key, lambda: cols.static_batches(key, make)))
+            except (AttributeError, TypeError, ValueError):  # not this SDK's chunk API: one log
+                self._log_static(entity, cols.static_batches(key, make))
+
+    def _send_styles(self) -> None:
+        """The styles of the entities new in this chunk, in one call."""
+        if self._pending:
+            chunks, self._pending = self._pending, []
+            rr.send_chunks(chunks, recording=self.rec)
 
     # ------------------------------------------------------------------ chunks
     def send(self, record: RunTrace, start: int, stop: int, events: Sequence[FailureEvent] = (), *,
@@ -288,6 +278,7 @@ class RecordingStreamer:
         self._send_points(record, start, stop, tc, index)
         self._send_failures(events, replay, tc)
         self._send_series(record, start, stop, index)
+        self._send_styles()
         self._last_time = float(tc[-1])
         self.sent = stop
         self._record = record
@@ -406,6 +397,7 @@ class RecordingStreamer:
             if not complete:
                 self._send_events([self._last_time if self._last_time is not None else 0.0], [INCOMPLETE_MESSAGE],
                                   ["ERROR"])
+            self._send_styles()
         except BaseException:
             self._close_file()
             raise

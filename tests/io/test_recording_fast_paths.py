@@ -24,7 +24,7 @@ import rerun as rr
 from rerun.chunk import RrdReader
 
 from ftcontrol.core.kinematics import ArmKinematics
-from ftcontrol.io import rerun_arm, rerun_columns as cols, rerun_view
+from ftcontrol.io import rerun_arm, rerun_cache, rerun_columns as cols, rerun_view
 from ftcontrol.io.blueprint import TIMELINE, Framing, make_blueprint
 from ftcontrol.io.rerun_log import write_recording
 from ftcontrol.io.rerun_replay import PoseReplay, replay_poses_mujoco
@@ -126,9 +126,12 @@ def test_sender_and_static_logger_write_what_the_sdk_writes(tmp_path: Path) -> N
 
 
 def test_static_batches_and_properties_write_what_the_sdk_writes(tmp_path: Path) -> None:
-    """One-row columns logged statically (:func:`batches_of`) and the recording property of
-    :func:`any_values` are what ``rr.log(..., static=True)`` and ``send_property`` write."""
+    """One-row columns logged statically (:func:`batches_of`), the recording property of
+    :func:`any_values` and a style's cached static chunk (:func:`static_chunk`) are what
+    ``rr.log(..., static=True)`` and ``send_property`` write."""
     pts = RNG.normal(size=(12, 3))
+    style = rr.SeriesLines(names=["a", "b"], colors=[(1, 2, 3), (4, 5, 6)], widths=[1.5, 2.0],
+                           interpolation_mode=rr.components.InterpolationMode.StepAfter)
     props = {"model_path": "m.xml", "control_steps": 850, "complete": True, "gain": 0.25}
     files = {}
     for how in ("sdk", "fast"):
@@ -139,6 +142,7 @@ def test_static_batches_and_properties_write_what_the_sdk_writes(tmp_path: Path)
             rec.log("a/path", rr.LineStrips3D([pts], colors=[(1, 2, 3)]), static=True)
             rec.log("a/p", rr.Points3D(pts[:1]), static=True)
             rec.send_property("ftcontrol", rr.AnyValues(**props))
+            rec.log("a/style", style, static=True)
         else:
             log = cols.static_logger(rec)
             log("a/tf", cols.batches_of(cols.transforms3d(pts[:1], [[0.0, 0.6, 0.0, 0.8]])))
@@ -146,11 +150,14 @@ def test_static_batches_and_properties_write_what_the_sdk_writes(tmp_path: Path)
                            *cols.static_batches(("test-path",), lambda: rr.LineStrips3D.from_fields(colors=[(1, 2, 3)]))])
             log("a/p", cols.batches_of(cols.points3d(pts[:1])))
             log("/__properties/ftcontrol", cols.any_values(**props))
+            chunk = rerun_cache.static_chunk("a/style", ("test-style-chunk",), lambda: list(style.as_component_batches()))
+            rr.send_chunks([chunk], recording=rec)
         rec.flush()
         rec.disconnect()
-        files[how] = {c.entity_path: c.to_record_batch() for c in RrdReader(tmp_path / f"{how}.rrd").stream()
+        files[how] = {(c.entity_path, c.is_static): c.to_record_batch() for c in RrdReader(tmp_path / f"{how}.rrd").stream()
                       if c.entity_path.startswith(("/a/", "/__properties/"))}
-    assert files["sdk"].keys() == files["fast"].keys() == {"/a/tf", "/a/path", "/a/p", "/__properties/ftcontrol"}
+    assert files["sdk"].keys() == files["fast"].keys() == {
+        (e, True) for e in ("/a/tf", "/a/path", "/a/p", "/a/style", "/__properties/ftcontrol")}
     for entity, batch in files["sdk"].items():
         mine = files["fast"][entity]
         names = sorted(n for n in batch.schema.names if n != "rerun.controls.RowId")

@@ -20,7 +20,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 from numpy.typing import NDArray
 
-from ftcontrol.io.rerun_columns import TimeIndex, scalars, sender, static_batches, static_logger
+from ftcontrol.io.rerun_columns import TimeIndex, many_scalars, sender, static_batches, static_logger
 
 __all__ = ["MARK_ENTITY_PATHS", "PLOTS", "TIMELINE", "Framing", "eye_controls", "frame_points", "make_blueprint",
            "send_failure_marks", "spatial3d_view"]
@@ -187,6 +187,7 @@ def send_failure_marks(
         def style(entity: str, key: Hashable, make: Callable[[], Any]) -> None:
             log(entity, static_batches(key, make))
 
+    sends: list[tuple[str, float, tuple[float, float]]] = []  # (entity, time, (lo, hi))
     for plot in PLOTS:
         lo, hi = (0.0, 1.0) if plot in ("r", "slack") else _span(spans.get(plot, ()))
         for joint, t_fail, t_det in failures:
@@ -198,4 +199,9 @@ def send_failure_marks(
                 name = f"{joint} {what}"
                 style(entity, ("mark", name, color), lambda: rr.SeriesLines(
                     names=name, colors=[color], widths=1.5, aggregation_policy="minmax"))
-                send(entity, TimeIndex(TIMELINE, [tm, tm]), scalars([lo, hi]))
+                sends.append((entity, tm, (lo, hi)))
+    index: dict[float, TimeIndex] = {}  # one per failure or detection time, shared by the plots
+    for (entity, tm, _), values in zip(sends, many_scalars([np.asarray(v) for _, _, v in sends])):
+        if tm not in index:
+            index[tm] = TimeIndex(TIMELINE, [tm, tm])
+        send(entity, index[tm], values)

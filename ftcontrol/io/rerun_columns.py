@@ -33,8 +33,8 @@ from numpy.typing import ArrayLike
 
 from ftcontrol.memo import LRUCache
 
-__all__ = ["Components", "Send", "StaticLog", "TimeIndex", "any_values", "batches_of", "columns_of", "many_scalars", "many_transforms3d",
-           "owned_array", "points3d", "scalars", "sender", "static_batches", "static_logger", "strips3d", "transforms3d"]
+__all__ = ["Components", "Send", "StaticLog", "TimeIndex", "any_values", "batches_of", "many_scalars", "many_transforms3d",
+           "owned_array", "points3d", "scalars", "sender", "static_batches", "static_logger", "strips3d", "text_log", "transforms3d"]
 
 
 def owned_array(values: ArrayLike, dtype: Any, arrow_type: pa.DataType) -> pa.Array:
@@ -240,9 +240,11 @@ def strips3d(points: ArrayLike, lengths: ArrayLike) -> Components:
     return {_descriptors()["strips"]: _lists(strips, n.size)}
 
 
-def columns_of(columns: Any) -> Components:
-    """The components of SDK columns (``rr.TextLog.columns(...)`` and the like)."""
-    return {c.component_descriptor(): c.as_arrow_array() for c in columns}
+def text_log(texts: list[str], levels: list[str]) -> Components:
+    """``TextLog`` columns: one text and its level (``"WARN"``, ``"ERROR"``, ...) per row."""
+    n = len(texts)
+    return {rr.TextLog.descriptor_text(): _lists(pa.array(texts, pa.string()), n),
+            rr.TextLog.descriptor_level(): _lists(pa.array(levels, pa.string()), n)}
 
 
 _STATIC: LRUCache[Hashable, list[Any]] = LRUCache(256)

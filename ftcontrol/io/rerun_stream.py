@@ -352,8 +352,8 @@ class RecordingStreamer:
     def _send_events(self, times: list[float], texts: list[str], levels: list[str]) -> None:
         if times:
             order = np.argsort(np.asarray(times), kind="stable")
-            self._send("events", cols.TimeIndex(TIMELINE, np.asarray(times)[order]), cols.columns_of(rr.TextLog.columns(
-                text=[texts[i] for i in order], level=[levels[i] for i in order])))
+            self._send("events", cols.TimeIndex(TIMELINE, np.asarray(times)[order]),
+                       cols.text_log([texts[i] for i in order], [levels[i] for i in order]))
 
     def _series(self, record: RunTrace, a: int, b: int) -> list[tuple[str, Any, list[str], list[tuple[int, int, int]], bool]]:
         """``(entity, values, legend names, colours, step)`` of each plotted series entity."""

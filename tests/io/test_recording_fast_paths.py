@@ -77,6 +77,12 @@ def test_columns_equal_the_sdk_builders() -> None:
     pts = q[:9, :3]
     strips = [pts[:2], pts[2:7], pts[7:7], pts[7:]]
     _same_columns(cols.strips3d(pts, [2, 5, 0, 2]), rr.LineStrips3D.columns(strips=strips))
+    texts, levels = ["joint j3 locked", "détecté", ""], ["WARN", "ERROR", "WARN"]
+    ours_log = cols.text_log(texts, levels)
+    for ref in rr.TextLog.columns(text=texts, level=levels):
+        arr = ours_log[ref.component_descriptor()]
+        assert arr.type == ref.as_arrow_array().type and arr.to_pylist() == ref.as_arrow_array().to_pylist()
+    assert len(ours_log) == 2
     t = np.arange(40) * 0.01 + 0.37
     assert cols.TimeIndex(TIMELINE, t).as_arrow_array().equals(rr.TimeColumn(TIMELINE, duration=t).as_arrow_array())
 

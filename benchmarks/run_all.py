@@ -59,7 +59,7 @@ def run(quick: bool, ray: bool) -> dict[str, Any]:
     res["step_parts_us"] = suite_step.step_parts(steps)
     res["scaling"] = suite_step.scaling(steps // 2)
     res["chain56_step_us"] = res["scaling"]["step_us"]["56"]
-    res["logging"] = suite_system.logging_overhead(2 if quick else 5)
+    res["logging"] = suite_system.logging_overhead(3 if quick else 20)
     res["logging_overhead"] = res["logging"]["overhead"]
     res["startup"] = suite_system.startup(2 if quick else 5)
     res["startup_s"] = res["startup"]["median_s"]
@@ -94,7 +94,9 @@ def table(res: dict[str, Any]) -> str:
     L.append("relative-maximin step, position task, n-joint chains: " + ", ".join(f"n={n}: {t:.0f} us" for n, t in sc["step_us"].items()))
     L.append(f"  fitted exponent b (t ~ n^b): {sc['exponent']:.2f}")
     lg = res["logging"]
-    L.append(f"default run: logging on {lg['log_on_s']:.2f} s, off {lg['log_off_s']:.2f} s -> overhead {100 * lg['overhead']:.1f} %")
+    L.append(f"default run: logging on {lg['log_on_s']:.3f} s, off {lg['log_off_s']:.3f} s -> overhead {100 * lg['overhead']:.1f} % "
+             f"(+{1e3 * (lg['log_on_s'] - lg['log_off_s']):.1f} ms; pairs' quartiles {100 * lg['overhead_q25']:.1f} - "
+             f"{100 * lg['overhead_q75']:.1f} %; simulating thread's CPU {100 * lg['overhead_cpu']:.1f} %)")
     L.append(f"start-up to first control step: {res['startup_s']:.2f} s (runs: {', '.join(f'{t:.2f}' for t in res['startup']['all_s'])})")
     for backend, c in res["campaign"].items():
         for w, r in c.items():

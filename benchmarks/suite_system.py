@@ -19,7 +19,7 @@ ROOT = Path(__file__).resolve().parents[1]
 def logging_overhead(repeats: int) -> dict[str, Any]:
     """``run_scenario`` on the default scenario with ``log=True`` and ``log=False`` (both with
     an output folder, so both write ``summary.json``), alternated ``repeats`` times in this
-    process; ``overhead`` = median(on) / median(off) - 1 (wall time). The same of the calling
+    process (on first, then off first); ``overhead`` = median(on) / median(off) - 1 (wall time). The same of the calling
     thread's CPU time (``overhead_cpu``: what the logging costs the simulating thread, less
     sensitive to other load on the machine) and of the process's (``overhead_process_cpu``:
     Rerun's writer threads included)."""
@@ -33,14 +33,18 @@ def logging_overhead(repeats: int) -> dict[str, Any]:
     with tempfile.TemporaryDirectory() as tmp:
         run_scenario(sc, out_dir=Path(tmp) / "warm", log=True)  # imports, caches
         for k in range(repeats):
-            for log, acc in ((True, on), (False, off)):
+            pair = ((True, on), (False, off))
+            for log, acc in pair if k % 2 == 0 else pair[::-1]:  # on first, then off first: no order bias
                 t0, c0, p0 = time.perf_counter(), time.thread_time(), time.process_time()
                 run_scenario(sc, out_dir=Path(tmp) / f"{k}-{log}", log=log)
                 acc.append(time.perf_counter() - t0)
                 cpu[log].append((time.thread_time() - c0, time.process_time() - p0))
     a, b = statistics.median(on), statistics.median(off)
     (ca, pa), (cb, pb) = ([statistics.median(x[i] for x in cpu[log]) for i in (0, 1)] for log in (True, False))
-    return {"log_on_s": a, "log_off_s": b, "overhead": a / b - 1.0, "on_all_s": on, "off_all_s": off,
+    pairs = sorted(x / y - 1.0 for x, y in zip(on, off))
+    q25, q75 = pairs[len(pairs) // 4], pairs[(3 * len(pairs)) // 4 if len(pairs) > 1 else 0]
+    return {"log_on_s": a, "log_off_s": b, "overhead": a / b - 1.0, "overhead_q25": q25, "overhead_q75": q75,
+            "on_all_s": on, "off_all_s": off,
             "log_on_cpu_s": ca, "log_off_cpu_s": cb, "overhead_cpu": ca / cb - 1.0,
             "overhead_process_cpu": pa / pb - 1.0}
 

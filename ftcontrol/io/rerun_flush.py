@@ -1,78 +1,87 @@
-"""A recording's flush run in the background: started once a chunk is sent, waited for
-before the next one.
+"""A recording's slow calls, run off the simulating thread, in order.
 
-A flush waits for Rerun's batcher and file writer threads to have written everything
-sent; the threads hand over through spinning channels, so even an empty flush takes a
-fraction of a millisecond of waiting. :class:`BackgroundFlush` runs it in a thread of its
-own (the GIL is free while Rerun flushes): the caller starts it after sending a chunk and
-waits for it before sending the next one, by which time it is long done. What is on disk
-when a run is killed stays the same: every chunk but the one sent last.
+Some of what writing a recording takes is waiting, not computing: a flush waits for
+Rerun's batcher and file writer threads to have written everything sent, the blueprint's
+memory sink waits for the blueprint stream's batcher, and closing the file waits for its
+footer (a manifest of every chunk) to be written. Waiting on the simulating thread would
+add all of it to the run's wall time.
+
+:class:`RecordingIO` hands such calls to one worker thread per process (started on first
+use and reused by every recording, so that no run pays for starting a thread): they run
+there one after the other in the order they were submitted, while the simulating thread
+goes on; :meth:`RecordingIO.wait` waits for the last one and raises the first error any of
+them raised. The GIL is free while Rerun writes, so the two threads overlap.
+
+:class:`BackgroundFlush` is the flush of the chunk sent last: started once a chunk is sent,
+waited for before the next one. What is on disk when a run is killed stays the same: every
+chunk but the one sent last.
 """
 
 from __future__ import annotations
 
 import threading
 from collections.abc import Callable
+from concurrent.futures import Future, ThreadPoolExecutor
 
-__all__ = ["BackgroundFlush"]
+__all__ = ["BackgroundFlush", "RecordingIO", "recording_thread"]
+
+_EXECUTOR: ThreadPoolExecutor | None = None
+_EXECUTOR_LOCK = threading.Lock()
 
 
-class BackgroundFlush:
-    """Runs ``flush()`` in a background thread on :meth:`start`; :meth:`wait` waits for the
-    last one to end and raises what it raised."""
+def recording_thread() -> ThreadPoolExecutor:
+    """The process's recording worker (one thread, started on first use)."""
+    global _EXECUTOR
+    with _EXECUTOR_LOCK:
+        if _EXECUTOR is None:
+            _EXECUTOR = ThreadPoolExecutor(max_workers=1, thread_name_prefix="ftcontrol-recording")
+        return _EXECUTOR
 
-    def __init__(self, flush: Callable[[], None], name: str = "ftcontrol-recording-flush") -> None:
-        self._flush = flush
-        self._name = name
-        self._cv = threading.Condition()
-        self._pending = False
-        self._stop = False
+
+class RecordingIO:
+    """The slow calls of one recording, run in order on :func:`recording_thread`."""
+
+    def __init__(self) -> None:
+        self._last: Future[None] | None = None
         self._error: BaseException | None = None
-        self._thread: threading.Thread | None = None
 
-    def start(self) -> None:
-        """Start a flush (after the last one)."""
-        with self._cv:
-            if self._thread is None:
-                self._thread = threading.Thread(target=self._run, name=self._name, daemon=True)
-                self._thread.start()
-            self._pending = True
-            self._cv.notify_all()
+    def submit(self, call: Callable[[], None]) -> None:
+        """Run ``call()`` after the calls submitted before it (its error is kept for :meth:`wait`)."""
+        def run() -> None:
+            try:
+                call()
+            except BaseException as exc:  # handed to wait()
+                if self._error is None:
+                    self._error = exc
+
+        self._last = recording_thread().submit(run)
 
     def wait(self) -> None:
-        """Wait for the flush started last; re-raise its error."""
-        with self._cv:
-            while self._pending:
-                self._cv.wait()
-            error, self._error = self._error, None
+        """Wait until every call submitted so far has run; raise the first error one raised."""
+        if self._last is not None:
+            self._last.result()
+            self._last = None
+        error, self._error = self._error, None
         if error is not None:
             raise error
 
-    def close(self) -> None:
-        """Wait for the last flush and end the thread (its error, if any, is raised)."""
-        try:
-            self.wait()
-        finally:
-            with self._cv:
-                self._stop = True
-                self._cv.notify_all()
-            if self._thread is not None:
-                self._thread.join()
-                self._thread = None
 
-    def _run(self) -> None:
-        while True:
-            with self._cv:
-                while not self._pending and not self._stop:
-                    self._cv.wait()
-                if not self._pending:
-                    return
-            error: BaseException | None = None
-            try:
-                self._flush()
-            except BaseException as exc:  # handed to wait()
-                error = exc
-            with self._cv:
-                self._error = error
-                self._pending = False
-                self._cv.notify_all()
+class BackgroundFlush:
+    """Runs ``flush()`` on the recording's :class:`RecordingIO` on :meth:`start`;
+    :meth:`wait` waits for it (and everything submitted before) and raises what it raised."""
+
+    def __init__(self, flush: Callable[[], None], io: RecordingIO | None = None) -> None:
+        self._flush = flush
+        self.io = RecordingIO() if io is None else io
+
+    def start(self) -> None:
+        """Start a flush (after what was submitted before)."""
+        self.io.submit(self._flush)
+
+    def wait(self) -> None:
+        """Wait for the flush started last; re-raise its error."""
+        self.io.wait()
+
+    def close(self) -> None:
+        """Wait for the last flush (its error, if any, is raised)."""
+        self.wait()

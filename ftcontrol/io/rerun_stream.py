@@ -27,7 +27,6 @@ a streamed and a batch recording hold the same data.
 from __future__ import annotations
 
 import math
-import threading
 from collections.abc import Callable, Hashable, Sequence
 from pathlib import Path
 from typing import Any
@@ -42,7 +41,7 @@ from ftcontrol.io import rerun_columns as cols
 from ftcontrol.io.blueprint import TIMELINE, frame_points, send_failure_marks
 from ftcontrol.io.rerun_cache import static_chunk
 from ftcontrol.io.rerun_events import detection_text, failure_text
-from ftcontrol.io.rerun_flush import BackgroundFlush
+from ftcontrol.io.rerun_flush import BackgroundFlush, RecordingIO
 from ftcontrol.io.rerun_replay import PoseReplay
 from ftcontrol.io.rerun_trace import TRACE_STRIDE, segment_length, segment_rows
 from ftcontrol.io.rerun_view import BlueprintSender
@@ -163,9 +162,8 @@ class RecordingStreamer:
         self._record: RunTrace | None = None  # the trace sent (its rows [0, sent)), for the marks' spans
         self._failures: dict[str, tuple[float, float]] = {}  # joint -> (failure, detection) time
         self._view = BlueprintSender(self.rec, APPLICATION_ID, has_orientation=self.has_ori)
-        self._closing: threading.Thread | None = None
-        self._flusher = BackgroundFlush(lambda: self._flush(self.flush_timeout))
-        self._close_error: BaseException | None = None
+        self._io = RecordingIO()  # flushes, the camera and the closing, off the simulating thread
+        self._flusher = BackgroundFlush(lambda: self._flush(self.flush_timeout), self._io)
         self._send = cols.sender(self.rec)
         self._log_static = cols.static_logger(self.rec)
         self._header(recording_name)
@@ -211,9 +209,11 @@ class RecordingStreamer:
         self._frame_pts.append(pts)
 
     def _send_view(self) -> None:
-        """The blueprint (the first time), its 3D camera framed on the arm and path seen so far."""
+        """The blueprint (the first time), its 3D camera framed on the arm and path seen so far
+        (sent on the recording thread: building it waits for the blueprint's own stream)."""
         pts = np.concatenate(self._frame_pts, axis=0) if self._frame_pts else np.empty((0, 3))
-        self._view.reframe(frame_points(pts))
+        framing = frame_points(pts)
+        self._io.submit(lambda: self._view.reframe(framing))
 
     def _send_marks(self) -> None:
         """Vertical failure marks (lock, and detection when later) on every time-series plot,
@@ -404,32 +404,27 @@ class RecordingStreamer:
         if wait:
             self._close_file()
         else:
-            self._closing = threading.Thread(target=self._close_in_thread, name="ftcontrol-recording-close")
-            self._closing.start()
+            self._io.submit(self._finalize)  # after the flushes and the camera submitted before
 
     def wait(self) -> None:
-        """Wait until the file written by ``finish(wait=False)`` is complete."""
-        if self._closing is not None:
-            self._closing.join()
-            self._closing = None
-        if self._close_error is not None:
-            error, self._close_error = self._close_error, None
-            raise error
+        """Wait until the file written by ``finish(wait=False)`` is complete (and raise what
+        writing it raised)."""
+        self._io.wait()
 
-    def _close_in_thread(self) -> None:
+    def _finalize(self) -> None:
+        """The last flush and the file's closing (its footer), on the recording thread."""
         try:
-            self._close_file()
-        except BaseException as exc:  # handed to wait()
-            self._close_error = exc
-
-    def _close_file(self) -> None:
-        try:
-            self._flusher.close()
             if self.failed is None:
                 self._flush(self.flush_timeout)
         finally:
             self._view.close()
             self.rec.disconnect()
+
+    def _close_file(self) -> None:
+        try:
+            self._flusher.close()  # every call submitted so far has run
+        finally:
+            self._finalize()
 
     def close(self) -> None:
         """Flush what was sent and close the sinks (no closing properties)."""

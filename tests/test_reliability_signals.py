@@ -141,6 +141,13 @@ def _children(pid: int) -> list[int]:
     return [int(x) for x in out.split()]
 
 
+def _cmdline(pid: int) -> bytes:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes()
+    except OSError:
+        return b""
+
+
 def _alive(pid: int) -> bool:
     try:
         os.kill(pid, 0)
@@ -159,9 +166,10 @@ def test_workers_end_when_the_parent_is_killed(tmp_path: Path) -> None:
     children: list[int] = []
     while time.monotonic() < deadline and len(children) < 2:
         time.sleep(0.2)
-        children = [c for c in _children(proc.pid) if Path(f"/proc/{c}/cmdline").exists()
-                    and b"spawn_main" in Path(f"/proc/{c}/cmdline").read_bytes()]
+        children = [c for c in _children(proc.pid) if _cmdline(c) and b"resource_tracker" not in _cmdline(c)]
     assert children, "workers started"
+    if sys.platform.startswith("linux"):  # forked from the campaign process (its imports and caches), not spawned
+        assert all(_cmdline(c) == _cmdline(proc.pid) for c in children)
     proc.kill()
     proc.wait(timeout=20)  # (not communicate: the workers hold the pipes until they end)
     deadline = time.monotonic() + 10

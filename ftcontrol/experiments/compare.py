@@ -23,10 +23,8 @@ from __future__ import annotations
 import csv
 import io
 import math
-import multiprocessing
-import os
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import as_completed
 from pathlib import Path
 from typing import Any
 
@@ -176,7 +174,8 @@ def compare_strategies(
         out_dir: output folder (created), or a function creating it, called once the
             inputs are validated.
         log: write ``<strategy>/run.rrd`` recordings.
-        workers: parallel worker processes (``spawn`` context); 1 runs in this process.
+        workers: parallel worker processes (forked where safe, else spawned); 1 runs in
+            this process.
         show: print the progress bar, the table and the ``rerun`` command.
 
     Returns:
@@ -213,34 +212,36 @@ def compare_strategies(
 
 
 def _run_all(payloads: dict[str, _Payload], workers: int, show: bool) -> dict[str, _Result]:
-    """Run every payload (in this process, or in ``workers`` spawned processes) under a
-    progress bar; results keyed by strategy."""
+    """Run every payload (in this process, or in ``workers`` worker processes, forked where
+    safe: :func:`~ftcontrol.experiments.workers.start_pool`) under a progress bar; results
+    keyed by strategy. The pool is started before the bar, whose refresh thread must not
+    exist when the workers fork."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from ftcontrol.experiments.workers import start_pool, stop_pool
 
     names = list(payloads)
     results: dict[str, _Result] = {}
-    with Progress(TextColumn("[bold]compare"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.description}"),
-                  TimeElapsedColumn(), transient=True, disable=not show) as bar:
-        tid = bar.add_task("", total=len(names))
-        if workers == 1 or len(names) == 1:
-            for s in names:
-                bar.update(tid, description=s)
-                results[s] = _run_one(payloads[s])
-                bar.advance(tid)
-        else:
-            from ftcontrol.experiments.workers import init_worker, stop_pool
-
-            ctx = multiprocessing.get_context("spawn")
-            pool = ProcessPoolExecutor(max_workers=min(workers, len(names)), mp_context=ctx, initializer=init_worker,
-                               initargs=(os.getpid(),))
-            try:
+    pool = start_pool(min(workers, len(names))) if workers > 1 and len(names) > 1 else None
+    try:
+        with Progress(TextColumn("[bold]compare"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.description}"),
+                      TimeElapsedColumn(), transient=True, disable=not show) as bar:
+            tid = bar.add_task("", total=len(names))
+            if pool is None:
+                for s in names:
+                    bar.update(tid, description=s)
+                    results[s] = _run_one(payloads[s])
+                    bar.advance(tid)
+            else:
                 futs = {pool.submit(_run_one, payloads[s]): s for s in names}
                 for fut in as_completed(futs):
                     results[futs[fut]] = fut.result()
                     bar.update(tid, description=futs[fut])
                     bar.advance(tid)
-            except BaseException:
-                stop_pool(pool)  # each worker writes its partial run, then ends
-                raise
-            pool.shutdown(wait=True)
+    except BaseException:
+        if pool is not None:
+            stop_pool(pool)  # each worker writes its partial run, then ends
+        raise
+    if pool is not None:
+        pool.shutdown(wait=True)
     return results

@@ -70,9 +70,9 @@ def prepare_campaign_out(
     from ftcontrol.sim.scenario import load_scenario
 
     if backend == "ray":
-        from ftcontrol.experiments.campaign.execution import _require_ray
+        from ftcontrol.experiments.campaign.ray_backend import require_ray
 
-        _require_ray()
+        require_ray()
     label = f"campaign-{load_scenario(scenario_path).display_name}"
     folder = campaign_out(out, resume, force, label)
 

@@ -1,5 +1,12 @@
-"""Worker processes of ``compare`` and ``campaign``: set up, watched, stopped.
+"""Worker processes of ``compare`` and ``campaign``: started, set up, watched, stopped.
 
+* :func:`start_pool` starts a process pool with every worker running before it returns.
+  On Linux the workers are forked from the calling process when that is safe
+  (:func:`start_method`): they inherit its imported modules, compiled numba kernels and
+  per-process caches, so a worker is ready in milliseconds instead of the ~1.3 s a spawned
+  interpreter spends importing MuJoCo, numba, mink and qpsolvers and loading the kernels.
+  Elsewhere, or when the caller runs other threads, they are spawned. Stop signals are
+  blocked while the workers start, so a worker sees one only once it handles it.
 * :func:`init_worker` (the pool initializer) makes SIGINT, SIGTERM and SIGHUP raise
   :class:`~ftcontrol.io.signals.Interrupted` in the worker (a run in progress then writes
   its partial files), starts the parent watcher (the worker ends when its parent dies,
@@ -13,38 +20,131 @@
 from __future__ import annotations
 
 import contextlib
+import multiprocessing
+import os
+import signal
+import sys
+import threading
 import time
 from concurrent.futures import ProcessPoolExecutor
+from multiprocessing.connection import wait as mp_wait
+from multiprocessing.process import BaseProcess
+from pathlib import Path
 
 from threadpoolctl import threadpool_limits
 
-from ftcontrol.io.signals import install, watch_parent
+from ftcontrol.io.signals import STOP_SIGNALS, install, watch_parent
 
-__all__ = ["init_worker", "stop_pool"]
+__all__ = ["START_METHODS", "ended", "fork_is_safe", "init_worker", "start_method", "start_pool", "stop_pool"]
+
+START_METHODS: tuple[str, ...] = ("fork", "spawn")
+"""How :func:`start_pool` may start workers."""
+
+
+def fork_is_safe() -> bool:
+    """Whether forking this process now gives sound workers: Linux, no Python thread but
+    the main one, and no native thread but the unnamed pools of BLAS/OpenMP (which carry the
+    process's own name and handle a fork themselves). A named native thread (Rerun's
+    recording streams and Tokio runtime after a logged run, Ray's or gRPC's) could hold a
+    lock the child would wait on forever, so then workers are spawned instead."""
+    if not sys.platform.startswith("linux") or threading.active_count() != 1:
+        return False
+    tasks = Path("/proc/self/task")
+    try:
+        main = (tasks / str(os.getpid()) / "comm").read_text()
+        names = [(t / "comm").read_text() for t in tasks.iterdir()]
+    except OSError:
+        return False
+    return all(n == main for n in names)
+
+
+def start_method() -> str:
+    """``"fork"`` when :func:`fork_is_safe`, else ``"spawn"``."""
+    return "fork" if fork_is_safe() else "spawn"
 
 
 def init_worker(parent: int | None = None) -> None:
-    """Pool initializer (``initargs=(os.getpid(),)``): stop signals handled, parent
-    watched, one BLAS thread."""
+    """Pool initializer (``initargs=(os.getpid(),)``): stop signals handled, parent watched,
+    one BLAS thread.
+
+    The parent watcher's thread is started with the stop signals blocked (as
+    :func:`start_pool` starts the worker) and they are unblocked in the main thread only, so
+    the kernel always delivers them there: a signal taken by another thread would leave an
+    idle worker's main thread blocked in its read of the next task, never running the
+    handler, until :func:`stop_pool` kills it."""
+    masked = hasattr(signal, "pthread_sigmask")
+    if masked:
+        signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
     install(worker=True)
     watch_parent(parent=parent)
     threadpool_limits(limits=1)
+    if masked:
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
 
 
-def stop_pool(pool: ProcessPoolExecutor, grace: float = 3.0) -> None:
-    """Cancel the pending tasks, SIGTERM every worker, kill those alive after ``grace`` s."""
-    procs = list(getattr(pool, "_processes", {}).values())  # the pool's worker processes (CPython)
+def start_pool(workers: int, method: str | None = None) -> ProcessPoolExecutor:
+    """A pool of ``workers`` processes (initializer :func:`init_worker`), all started before
+    this returns, so no thread the caller starts afterwards (a progress display) exists
+    when they fork.
+
+    Args:
+        workers: number of processes (>= 1).
+        method: ``"fork"`` or ``"spawn"``; default :func:`start_method`.
+
+    Raises:
+        ValueError: ``method`` is not one of :data:`START_METHODS`.
+    """
+    method = method or start_method()
+    if method not in START_METHODS:
+        raise ValueError(f"unknown start method {method!r}; valid: {', '.join(START_METHODS)}")
+    for stream in (sys.stdout, sys.stderr):  # a forked child flushes its copy of unwritten text at exit
+        with contextlib.suppress(Exception):
+            stream.flush()
+    masked = hasattr(signal, "pthread_sigmask")
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS) if masked else set()
+    try:
+        pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context(method),
+                                   initializer=init_worker, initargs=(os.getpid(),))
+        for _ in range(workers):  # fork: every process at the first submit; spawn: one per submit
+            pool.submit(os.getpid)
+    finally:
+        if masked:
+            signal.pthread_sigmask(signal.SIG_SETMASK, old)
+    return pool
+
+
+def stop_pool(pool: ProcessPoolExecutor, grace: float = 3.0, resignal: float = 0.2) -> None:
+    """Cancel the pending tasks, SIGTERM every worker, kill those alive after ``grace`` s.
+
+    SIGTERM is sent again every ``resignal`` s to a worker still alive: an idle worker whose
+    signal lands just before it blocks on the task queue's lock never runs its handler (the
+    signal is taken, the wait goes on), while a second one ends it; a busy worker ignores a
+    second signal (:mod:`ftcontrol.io.signals`), so its run still stops and writes what it has.
+    A worker counts as ended when its sentinel says so (:func:`ended`), not by
+    ``is_alive()``: the pool's own thread reaps the workers at the same time, and a process
+    reaped by that thread looks alive to ``is_alive()`` in this one."""
+    procs = list((getattr(pool, "_processes", None) or {}).values())  # the pool's worker processes (CPython)
     pool.shutdown(wait=False, cancel_futures=True)
-    for p in procs:
-        with contextlib.suppress(Exception):
-            if p.is_alive():
-                p.terminate()
     deadline = time.monotonic() + grace
-    for p in procs:
+    alive = procs
+    while alive:
+        for p in alive:
+            with contextlib.suppress(Exception):
+                p.terminate()
+        left = deadline - time.monotonic()
+        if left <= 0:
+            break
         with contextlib.suppress(Exception):
-            p.join(max(0.0, deadline - time.monotonic()))
-    for p in procs:
+            mp_wait([p.sentinel for p in alive], min(resignal, left))
+        alive = [p for p in alive if not ended(p)]
+    for p in alive:
         with contextlib.suppress(Exception):
-            if p.is_alive():
+            if not ended(p):
                 p.kill()
-                p.join(1.0)
+                ended(p, 1.0)
+
+
+def ended(process: BaseProcess, timeout: float = 0.0) -> bool:
+    """Whether ``process`` has ended (waiting up to ``timeout`` s), whichever thread reaps it:
+    its sentinel becomes readable when it exits."""
+    return bool(mp_wait([process.sentinel], timeout))

@@ -6,8 +6,9 @@ Runs the cells of the same campaign (default ``scenarios/campaign_iiwa.toml``, s
 min-norm and relative-maximin, all 7 joints, ``--times 4`` failure times: 2 x 7 x 4 + 2 =
 58 cells) once per worker count, and times the execution stage alone (the cells and
 their result rows; the report at the end is serial and is not part of throughput). The
-time includes starting the worker processes (each imports MuJoCo once, about 0.5 s); the
-"after start-up" rate counts from the first finished cell to the last.
+time includes starting the worker processes (forked from this process on Linux; spawned
+elsewhere, each then importing MuJoCo, numba and the rest once, about 1.3 s); the "after
+start-up" rate counts from the first finished cell to the last.
 """
 
 from __future__ import annotations

@@ -23,7 +23,11 @@ single numbers vary, so run it more than once and compare):
 * ``campaign``: cells per second of the iiwa position campaign's cells (170: min-norm and
   relative-maximin, 7 joints, 12 failure times, plus the two failure-free cells) with 1 and 2
   local worker processes (and a local Ray with ``--ray``), overall (worker start-up included)
-  and once the workers are running, and whether the rows are bit-identical.
+  and once the workers are running, and whether the rows are bit-identical; how the local
+  workers start (``campaign_start_method``: ``fork`` on Linux); and the machine's ceiling for
+  two workers (``campaign_parallel_ceiling_2``: two independent processes running the cells at
+  once, against one alone; ``campaign_steady_speedup_vs_ceiling`` relates the two-worker
+  speed-up to it).
 """
 
 from __future__ import annotations
@@ -59,12 +63,13 @@ def run(quick: bool, ray: bool) -> dict[str, Any]:
     res["step_parts_us"] = suite_step.step_parts(steps)
     res["scaling"] = suite_step.scaling(steps // 2)
     res["chain56_step_us"] = res["scaling"]["step_us"]["56"]
-    res["logging"] = suite_system.logging_overhead(2 if quick else 5)
-    res["logging_overhead"] = res["logging"]["overhead"]
-    res["startup"] = suite_system.startup(2 if quick else 5)
-    res["startup_s"] = res["startup"]["median_s"]
+    # the campaign before the logging runs: those leave Rerun's native threads in this
+    # process, and a process with such threads spawns its workers instead of forking them
     times = "1" if quick else "12"
+    res["campaign_start_method"] = suite_system.local_start_method()
     res["campaign"] = {"local": suite_system.campaign((1, 2), times)}
+    res["campaign_ceiling"] = suite_system.parallel_ceiling(times, 1 if quick else 3)
+    res["campaign_parallel_ceiling_2"] = res["campaign_ceiling"]["ceiling_2"]
     if ray:
         res["campaign"]["ray"] = suite_system.campaign((1, 2), times, backend="ray")
     for backend, c in res["campaign"].items():
@@ -73,6 +78,11 @@ def run(quick: bool, ray: bool) -> dict[str, Any]:
         res[f"{pre}cells_per_s_2"] = c["2"]["cells_per_s"]
         res[f"{pre}speedup_2_workers"] = c["2"]["cells_per_s"] / c["1"]["cells_per_s"]
         res[f"{pre}steady_speedup_2_workers"] = c["2"]["steady_cells_per_s"] / c["1"]["steady_cells_per_s"]
+        res[f"{pre}steady_speedup_vs_ceiling"] = res[f"{pre}steady_speedup_2_workers"] / res["campaign_parallel_ceiling_2"]
+    res["logging"] = suite_system.logging_overhead(2 if quick else 5)
+    res["logging_overhead"] = res["logging"]["overhead"]
+    res["startup"] = suite_system.startup(2 if quick else 5)
+    res["startup_s"] = res["startup"]["median_s"]
     return res
 
 
@@ -102,6 +112,9 @@ def table(res: dict[str, Any]) -> str:
                      f"(first row after {r['startup_s']:.2f} s; then {r['steady_cells_per_s']:.2f} cells/s), rows identical: {r['rows_identical']}")
         L.append(f"campaign [{backend}] 2 workers vs 1: x{c['2']['cells_per_s'] / c['1']['cells_per_s']:.2f} overall, "
                  f"x{c['2']['steady_cells_per_s'] / c['1']['steady_cells_per_s']:.2f} once running")
+    ce = res["campaign_ceiling"]
+    L.append(f"campaign local workers: {res['campaign_start_method']}; machine ceiling (two independent processes vs one): "
+             f"x{ce['ceiling_2']:.2f} (runs: {', '.join(f'{x:.2f}' for x in ce['ceiling_2_all'])})")
     return "\n".join(L)
 
 

@@ -1,6 +1,9 @@
 """Whole-run benchmarks: the Rerun logging overhead of a default run, the start-up time
 from ``ftcontrol run`` to the first control step, and campaign throughput. Used by
-``benchmarks/run_all.py``; everything goes through the public functions."""
+``benchmarks/run_all.py``; everything goes through the public functions.
+
+``parallel_ceiling`` measures what this machine gives two independent processes running
+campaign cells at once (against one alone): the ceiling of any two-worker speed-up here."""
 
 from __future__ import annotations
 
@@ -79,7 +82,7 @@ def campaign(workers: tuple[int, ...], times: str, backend: str = "local") -> di
     each worker count; the rows must be identical for every worker count.
 
     Per worker count: ``seconds`` from the call to the last row (worker start-up included:
-    spawning and importing, or starting Ray), ``cells_per_s`` over it, ``startup_s`` to the
+    forking, or spawning and importing, or starting Ray), ``cells_per_s`` over it, ``startup_s`` to the
     first row, and ``steady_cells_per_s`` = ``(cells - 1) / (last row - first row)``, the rate
     once the workers are running (what a long campaign sees)."""
     from ftcontrol.experiments.campaign import execute_local, resolve_campaign
@@ -115,6 +118,90 @@ def campaign(workers: tuple[int, ...], times: str, backend: str = "local") -> di
     return out
 
 
+def local_start_method() -> str:
+    """How ``execute_local`` would start its workers from this process now."""
+    from ftcontrol.experiments.workers import start_method
+
+    return start_method()
+
+
 def _row_key(row: dict[str, Any]) -> list[tuple[str, str]]:
     """A row without its timing fields, as comparable text (floats by ``repr``: bit-exact)."""
     return sorted((k, repr(v)) for k, v in row.items() if "wall" not in k and "time_s" not in k and k != "realtime_factor")
+
+
+_CEILING_CHILD = """
+import sys, time
+from pathlib import Path
+from ftcontrol.experiments.campaign import resolve_campaign
+from ftcontrol.experiments.campaign.execution import run_cell
+
+plan = resolve_campaign(Path(sys.argv[1]), strategies="min-norm,relative-maximin", times=sys.argv[2], out_dir=Path(sys.argv[3]),
+                        quiet=True)
+cells, path = list(plan.cells), str(plan.scenario_path)
+for c in cells[:4]:
+    run_cell(path, c)  # imports, compiled kernels, caches
+print("READY", flush=True)
+sys.stdin.readline()
+t0 = time.monotonic()
+for c in cells:
+    run_cell(path, c)
+print("DONE", t0, time.monotonic(), len(cells), flush=True)
+"""
+
+
+def _ceiling_round(k: int, times: str, tmp: Path) -> list[tuple[float, float, int]]:
+    """Start ``k`` warmed child processes, let them run the campaign's cells at the same
+    moment, and return each one's ``(start, end, cells)`` (system-wide monotonic clock)."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
+           "MKL_NUM_THREADS": "1"}  # one BLAS thread, as in a campaign worker
+    scenario = str(ROOT / "scenarios" / "campaign_iiwa.toml")
+    procs = [subprocess.Popen([sys.executable, "-c", _CEILING_CHILD, scenario, times, str(tmp / f"c{i}")], env=env,
+                              stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True) for i in range(k)]
+    try:
+        for p in procs:
+            assert p.stdout is not None
+            if p.stdout.readline().strip() != "READY":
+                raise RuntimeError("a ceiling child failed to start")
+        for p in procs:  # both released together
+            assert p.stdin is not None
+            p.stdin.write("GO\n")
+            p.stdin.flush()
+        out = []
+        for p in procs:
+            assert p.stdout is not None
+            _, a, b, n = p.stdout.readline().split()
+            out.append((float(a), float(b), int(n)))
+        return out
+    finally:
+        for p in procs:
+            try:
+                p.communicate(timeout=30)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.communicate()
+
+
+def parallel_ceiling(times: str, repeats: int) -> dict[str, Any]:
+    """The machine's ceiling for two workers: two independent warmed processes, each running
+    every cell of the iiwa campaign (``times`` failure times) in-process at the same moment,
+    against one such process alone (alternated ``repeats`` times).
+
+    ``ceiling_2`` = median of (2 cells / span of the pair, first start to last end) / (cells
+    / time alone): what memory bandwidth, shared caches and the VM leave of "two cores"
+    (2.0 would be linear). ``slowdown`` = median of (mean time of a process in the pair) /
+    (time alone)."""
+    alone: list[float] = []
+    ratio: list[float] = []
+    slow: list[float] = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for _ in range(repeats):
+            (a0, a1, _n), = _ceiling_round(1, times, Path(tmp))
+            pair = _ceiling_round(2, times, Path(tmp))
+            t_alone = a1 - a0
+            span = max(b for _, b, _ in pair) - min(a for a, _, _ in pair)
+            alone.append(t_alone)
+            ratio.append(2 * t_alone / span)
+            slow.append(statistics.mean(b - a for a, b, _ in pair) / t_alone)
+    return {"ceiling_2": statistics.median(ratio), "ceiling_2_all": ratio, "slowdown": statistics.median(slow),
+            "alone_s": statistics.median(alone), "cells": _n}

@@ -10,7 +10,7 @@ K cores); this is set inside the workers, never in the caller's environment.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from concurrent.futures import FIRST_COMPLETED, wait
+from concurrent.futures import as_completed
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
@@ -69,11 +69,9 @@ def execute_local(path: str, cells: Sequence[Cell], workers: int, on_row: OnRow,
             on_start()
         if first is not None:
             on_row(first)
-        pending = {pool.submit(run_cell_payload, (path, asdict(c))) for c in cells}
-        while pending:
-            done, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for f in done:
-                on_row(f.result())
+        futures = [pool.submit(run_cell_payload, (path, asdict(c))) for c in cells]
+        for f in as_completed(futures):  # one waiter for all (a wait() per row would re-register on every future)
+            on_row(f.result())
     except BaseException:
         stop_pool(pool)  # cancel, SIGTERM the workers, kill the stragglers: back within seconds
         raise

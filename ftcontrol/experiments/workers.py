@@ -102,13 +102,22 @@ def start_pool(workers: int, method: str | None = None) -> ProcessPoolExecutor:
             stream.flush()
     masked = hasattr(signal, "pthread_sigmask")
     old = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS) if masked else set()
+    restored = not masked
+    pool: ProcessPoolExecutor | None = None
     try:
         pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context(method),
                                    initializer=init_worker, initargs=(os.getpid(),))
         for _ in range(workers):  # fork: every process at the first submit; spawn: one per submit
             pool.submit(os.getpid)
-    finally:
+        restored = True
         if masked:
+            signal.pthread_sigmask(signal.SIG_SETMASK, old)  # a stop signal held meanwhile is raised here
+    except BaseException:
+        if pool is not None:
+            stop_pool(pool)  # never a pool nobody holds
+        raise
+    finally:
+        if not restored:
             signal.pthread_sigmask(signal.SIG_SETMASK, old)
     return pool
 

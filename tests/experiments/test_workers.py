@@ -85,6 +85,20 @@ def test_stopped_local_campaign_keeps_its_rows_and_ends_every_worker(
     assert all(ended(p) for p in procs), "every worker process ends"
 
 
+@pytest.mark.skipif(not LINUX, reason="fork workers on Linux only")
+def test_the_cell_run_before_the_fork_is_kept_when_the_pool_fails(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    plan = _plan(tmp_path)
+
+    def no_pool(workers: int, how: str | None = None) -> Any:
+        raise OSError("no more processes")
+
+    monkeypatch.setattr(execution, "start_pool", no_pool)
+    rows: list[dict[str, Any]] = []
+    with pytest.raises(OSError, match="no more processes"):
+        execute_local(str(plan.scenario_path), list(plan.cells), 2, rows.append, start_method="fork")
+    assert [r["cell_id"] for r in rows] == [plan.cells[0].cell_id]
+
+
 def test_fork_is_refused_while_another_thread_runs() -> None:
     release = threading.Event()
     t = threading.Thread(target=release.wait, daemon=True)

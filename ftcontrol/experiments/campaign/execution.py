@@ -63,17 +63,22 @@ def execute_local(path: str, cells: Sequence[Cell], workers: int, on_row: OnRow,
         return
     method = start_method or workers_start_method()
     first = run_cell(path, cells.pop(0)) if method == "fork" else None  # warms this process for the fork
-    pool = start_pool(min(workers, len(cells)), method)
+    pool = None
     try:
+        pool = start_pool(min(workers, len(cells)), method)
         if on_start is not None:
             on_start()
         if first is not None:
-            on_row(first)
+            row, first = first, None
+            on_row(row)
         futures = [pool.submit(run_cell_payload, (path, asdict(c))) for c in cells]
         for f in as_completed(futures):  # one waiter for all (a wait() per row would re-register on every future)
             on_row(f.result())
     except BaseException:
-        stop_pool(pool)  # cancel, SIGTERM the workers, kill the stragglers: back within seconds
+        if pool is not None:
+            stop_pool(pool)  # cancel, SIGTERM the workers, kill the stragglers: back within seconds
+        if first is not None:
+            on_row(first)  # the cell run here is kept even if the pool never started
         raise
     pool.shutdown(wait=True)
 

@@ -154,8 +154,10 @@ def run_scenario(
             placed()
         else:  # written meanwhile too; replaces the "running" summary once the recording is in place
             with atomic_path(summary_path) as tmp:
-                tmp.write_text(json_text(summary), encoding="utf-8")
-                placed()
+                try:
+                    tmp.write_text(json_text(summary), encoding="utf-8")
+                finally:
+                    placed()  # the recording complete (or its write error) whatever the summary's write did
     rrd_path = out_dir / RRD_NAME if (streamer is not None and out_dir is not None and log) else None
     if not sim.complete:
         raise Interrupted(pending() or int(signal.SIGINT))

@@ -19,23 +19,51 @@ chunk but the one sent last.
 
 from __future__ import annotations
 
+import queue
 import threading
 from collections.abc import Callable
-from concurrent.futures import Future, ThreadPoolExecutor
+from concurrent.futures import Future
 
 __all__ = ["BackgroundFlush", "RecordingIO", "recording_thread"]
 
-_EXECUTOR: ThreadPoolExecutor | None = None
-_EXECUTOR_LOCK = threading.Lock()
+class _RecordingThread:
+    """One daemon thread running submitted calls in order (a daemon, as a call stuck in a
+    dead sink must not keep the interpreter from exiting)."""
+
+    def __init__(self) -> None:
+        self._queue: queue.SimpleQueue[tuple[Future[None], Callable[[], None]]] = queue.SimpleQueue()
+        self.thread = threading.Thread(target=self._run, name="ftcontrol-recording", daemon=True)
+        self.thread.start()
+
+    def submit(self, call: Callable[[], None]) -> Future[None]:
+        future: Future[None] = Future()
+        self._queue.put((future, call))
+        return future
+
+    def _run(self) -> None:
+        while True:
+            future, call = self._queue.get()
+            if not future.set_running_or_notify_cancel():
+                continue
+            try:
+                call()
+            except BaseException as exc:  # handed to the future's result()
+                future.set_exception(exc)
+            else:
+                future.set_result(None)
 
 
-def recording_thread() -> ThreadPoolExecutor:
-    """The process's recording worker (one thread, started on first use)."""
-    global _EXECUTOR
-    with _EXECUTOR_LOCK:
-        if _EXECUTOR is None:
-            _EXECUTOR = ThreadPoolExecutor(max_workers=1, thread_name_prefix="ftcontrol-recording")
-        return _EXECUTOR
+_THREAD: _RecordingThread | None = None
+_THREAD_LOCK = threading.Lock()
+
+
+def recording_thread() -> _RecordingThread:
+    """The process's recording thread (started on first use; a new one in a forked child)."""
+    global _THREAD
+    with _THREAD_LOCK:
+        if _THREAD is None or not _THREAD.thread.is_alive():
+            _THREAD = _RecordingThread()
+        return _THREAD
 
 
 class RecordingIO:

@@ -137,9 +137,10 @@ class RecordingStreamer:
         self._pending: list[Any] = []  # static chunks of styles, sent with the chunk's data (_send_styles)
         self._events_sent: set[tuple[str, str]] = set()
         self._last_time: float | None = None
-        # the default batcher (it wakes every 200 ms, not every 8: a waking thread slows the
-        # simulation); each chunk reaches the file by the flush started after it is sent
-        self.rec = rr.RecordingStream(APPLICATION_ID, batcher_config=rr.ChunkBatcherConfig.DEFAULT())
+        # the batcher writes what was sent within 8 ms (not 200): the file grows as the chunks
+        # are sent, and a full disk fails a write of data, not the footer at the end (where
+        # Rerun 0.41 waits forever for its file writer), at about 2 % of the simulation's time
+        self.rec = rr.RecordingStream(APPLICATION_ID, batcher_config=rr.ChunkBatcherConfig.LOW_LATENCY())
         self.rec.set_log_tick_enabled(False)
         self.rec.set_log_time_enabled(False)
         sinks: list[Any] = []

@@ -228,16 +228,19 @@ def _mount_tiny(path: Path) -> bool:
 
 def test_full_disk_is_a_one_line_error(tmp_path: Path) -> None:
     """A run whose output folder fills up (a 64 KiB tmpfs) ends with exit 2 and one
-    ``ftcontrol: error:`` line saying the recording could not be written, not a traceback."""
-    disk = tmp_path / "tiny"
-    if os.geteuid() != 0 or not _mount_tiny(disk):
-        pytest.skip("needs root and tmpfs mounts to make a full disk")
-    try:
-        sc = write_planar3r_scenario(tmp_path, duration=6.0)
-        proc = subprocess.run([sys.executable, "-m", "ftcontrol.cli", "run", str(sc), "--out", str(disk / "out")],
-                              cwd=tmp_path, env=_env(), capture_output=True, text=True, timeout=120)
-        ours = [ln for ln in proc.stderr.splitlines() if ln.startswith("ftcontrol:")]
-        assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr
-        assert len(ours) == 1 and "disk" in ours[0], proc.stderr
-    finally:
-        subprocess.run(["umount", str(disk)], capture_output=True)
+    ``ftcontrol: error:`` line saying the recording could not be written, not a traceback,
+    and neither hangs nor aborts (Rerun's file writer dies at a random point of the stream:
+    three runs, each on a fresh full disk)."""
+    sc = write_planar3r_scenario(tmp_path, duration=6.0)
+    for attempt in range(3):
+        disk = tmp_path / f"tiny{attempt}"
+        if os.geteuid() != 0 or not _mount_tiny(disk):
+            pytest.skip("needs root and tmpfs mounts to make a full disk")
+        try:
+            proc = subprocess.run([sys.executable, "-m", "ftcontrol.cli", "run", str(sc), "--out", str(disk / "out")],
+                                  cwd=tmp_path, env=_env(), capture_output=True, text=True, timeout=120)
+            ours = [ln for ln in proc.stderr.splitlines() if ln.startswith("ftcontrol:")]
+            assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr
+            assert len(ours) == 1 and "disk" in ours[0], proc.stderr
+        finally:
+            subprocess.run(["umount", str(disk)], capture_output=True)

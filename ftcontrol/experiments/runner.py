@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import sys
@@ -15,6 +16,7 @@ from ftcontrol.sim.trace import RunTrace
 from ftcontrol.sim.scenario import Scenario
 from ftcontrol.sim.simulation import Simulation, build_simulation
 from ftcontrol.io.atomic import atomic_path, atomic_write_json, json_text
+from ftcontrol.io.rerun_flush import RecordingWriteError
 from ftcontrol.io.signals import Interrupted, deferred, pending, raise_if_pending
 from ftcontrol.io.summary import summarize
 
@@ -232,8 +234,11 @@ def _close_streamer(
         return lambda: None
     try:
         streamer.send(rec, streamer.sent, rec.size, rec.failures)  # its flush overlaps the closing part
-    finally:
-        streamer.finish(complete=complete, steps=rec.size, wait=wait)
+    except BaseException:
+        with contextlib.suppress(RecordingWriteError):  # the error raised already says it
+            streamer.finish(complete=complete, steps=rec.size)  # waited for: nothing runs on after an error
+        raise
+    streamer.finish(complete=complete, steps=rec.size, wait=wait)
 
     def place() -> None:
         streamer.wait()

@@ -12,19 +12,29 @@ there one after the other in the order they were submitted, while the simulating
 goes on; :meth:`RecordingIO.wait` waits for the last one and raises the first error any of
 them raised. The GIL is free while Rerun writes, so the two threads overlap.
 
-:class:`BackgroundFlush` is the flush of the chunk sent last: started once a chunk is sent,
-waited for before the next one. What is on disk when a run is killed stays the same: every
-chunk but the one sent last.
+A recording's file writer can die on a full disk with a flush queued behind the failed
+write, and that flush (and the stream's closing) then never returns (Rerun 0.41): waits
+poll the disk (:func:`disk_is_full`) and give up rather than hang (:class:`WriterStuck`).
 """
 
 from __future__ import annotations
 
+import os
 import queue
 import threading
 from collections.abc import Callable
 from concurrent.futures import Future
+from concurrent.futures import TimeoutError as FutureTimeout
+from pathlib import Path
+from typing import Any
 
-__all__ = ["BackgroundFlush", "RecordingIO", "recording_thread"]
+__all__ = ["FILE_FLUSH_TIMEOUT", "FLUSH_POLL", "RecordingIO", "RecordingSink", "RecordingWriteError", "WriterStuck",
+           "disk_is_full", "recording_thread"]
+
+FLUSH_POLL = 1.0
+"""Seconds between looks at the disk while waiting for a recording's writer."""
+FILE_FLUSH_TIMEOUT = 300.0
+"""Seconds a flush of a recording file may take before its writer is judged stuck."""
 
 class _RecordingThread:
     """One daemon thread running submitted calls in order (a daemon, as a call stuck in a
@@ -66,6 +76,10 @@ def recording_thread() -> _RecordingThread:
         return _THREAD
 
 
+class WriterStuck(TimeoutError):
+    """:meth:`RecordingIO.wait` gave up on a call that did not return (see ``give_up``)."""
+
+
 class RecordingIO:
     """The slow calls of one recording, run in order on :func:`recording_thread`."""
 
@@ -84,32 +98,114 @@ class RecordingIO:
 
         self._last = recording_thread().submit(run)
 
-    def wait(self) -> None:
-        """Wait until every call submitted so far has run; raise the first error one raised."""
+    def wait(self, give_up: Callable[[], bool] | None = None, poll: float = FLUSH_POLL) -> None:
+        """Wait until every call submitted so far has run; raise the first error one raised.
+
+        ``give_up()`` is asked every ``poll`` seconds while a call is running: once it says
+        True, :class:`WriterStuck` is raised and the call is left running (a call stuck in a
+        dead Rerun sink never returns; the thread is a daemon)."""
         if self._last is not None:
-            self._last.result()
+            while True:
+                try:
+                    self._last.result(timeout=None if give_up is None else poll)
+                    break
+                except FutureTimeout:
+                    if give_up is not None and give_up():
+                        raise WriterStuck("a call of the recording thread did not return") from None
             self._last = None
         error, self._error = self._error, None
         if error is not None:
             raise error
 
 
-class BackgroundFlush:
-    """Runs ``flush()`` on the recording's :class:`RecordingIO` on :meth:`start`;
-    :meth:`wait` waits for it (and everything submitted before) and raises what it raised."""
+def disk_is_full(path: str | Path, reserve: int = 1 << 20) -> bool:
+    """Whether the file system holding the file ``path`` has less than ``reserve`` bytes free
+    (or its folder is gone)."""
+    try:
+        st = os.statvfs(Path(path).parent)
+    except OSError:
+        return True
+    return st.f_bavail * st.f_frsize < reserve
 
-    def __init__(self, flush: Callable[[], None], io: RecordingIO | None = None) -> None:
-        self._flush = flush
-        self.io = RecordingIO() if io is None else io
 
-    def start(self) -> None:
-        """Start a flush (after what was submitted before)."""
-        self.io.submit(self._flush)
+class RecordingWriteError(OSError):
+    """The recording could not be written (the disk is full, the folder went away): one line,
+    not a traceback; the run's summary still says what was simulated."""
+
+
+_ABANDONED: list[Any] = []  # recording streams whose sink died: never closed nor dropped
+
+
+class RecordingSink:
+    """One recording stream's flushes and closing, on its :class:`RecordingIO`, turning a
+    dead or stuck file writer into a :class:`RecordingWriteError` instead of a hang.
+
+    Args:
+        rec: the :class:`rerun.RecordingStream`.
+        path: its ``.rrd`` file (whose disk is watched), or None (a live stream only).
+        flush_timeout: seconds a flush may take in all.
+    """
+
+    def __init__(self, rec: Any, path: str | Path | None, flush_timeout: float) -> None:
+        self.rec, self.path, self.flush_timeout = rec, path, flush_timeout
+        self.io = RecordingIO()
+        self.failed: RecordingWriteError | None = None
+
+    def fail(self, reason: str) -> RecordingWriteError:
+        """The stream's write error (the first one stays)."""
+        if self.failed is None:
+            self.failed = RecordingWriteError(f"cannot write the recording {self.path}: {reason}")
+        return self.failed
+
+    def _disk_full(self) -> bool:
+        return self.path is not None and disk_is_full(self.path)
+
+    def flush(self) -> None:
+        """Flush the stream's sinks (on the calling thread), in steps of :data:`FLUSH_POLL`
+        seconds: given up once the disk is full or :attr:`flush_timeout` has passed."""
+        if self.failed is not None:
+            raise self.failed
+        waited = 0.0
+        while True:
+            step = min(FLUSH_POLL, self.flush_timeout - waited)
+            try:
+                self.rec.flush(timeout_sec=step)
+                return
+            except RuntimeError as exc:
+                waited += step
+                stuck = "timed out" in str(exc)
+                if stuck and waited < self.flush_timeout and not self._disk_full():
+                    continue
+                if not stuck:
+                    raise self.fail(f"{exc} (is the disk full?)") from None
+                raise self.fail("the disk is full" if waited < self.flush_timeout else
+                                f"its writer did not finish a flush in {self.flush_timeout:g} s") from None
+
+    def start_flush(self) -> None:
+        """Flush on the recording thread (after what was submitted before)."""
+        self.io.submit(self.flush)
 
     def wait(self) -> None:
-        """Wait for the flush started last; re-raise its error."""
-        self.io.wait()
+        """Wait for the calls submitted so far (raise the first error one raised); one stuck
+        while the disk is full is given up: a :class:`RecordingWriteError`."""
+        try:
+            self.io.wait(give_up=self._disk_full if self.path is not None else None)
+        except WriterStuck:
+            self.abandon()
+            raise self.fail("the disk is full") from None
 
     def close(self) -> None:
-        """Wait for the last flush (its error, if any, is raised)."""
-        self.wait()
+        """The file's closing (its footer): disconnect the stream, or abandon it if it failed."""
+        if self.failed is None:
+            self.rec.disconnect()
+        else:
+            self.abandon()
+
+    def abandon(self) -> None:
+        """Leave a stream whose sink died open: its disconnect (or drop, or Rerun's own
+        shutdown at exit) can wait forever on its dead file writer."""
+        if not any(r is self.rec for r in _ABANDONED):
+            _ABANDONED.append(self.rec)
+            import rerun as rr
+
+            rr.unregister_shutdown()

@@ -8,8 +8,8 @@ sends the rows ``[start, stop)`` of the growing :class:`~ftcontrol.sim.trace.Run
 with one ``send_columns`` per entity, and :meth:`RecordingStreamer.finish` the closing
 properties (``complete``, ``control_steps``) and, for an interrupted run, the ERROR entry
 :data:`INCOMPLETE_MESSAGE`. Each chunk is flushed to the file while the next one is
-simulated (:class:`~ftcontrol.io.rerun_flush.BackgroundFlush`, waited for before the next
-chunk is sent), so a process killed (even with SIGKILL) loses at most the chunk being
+simulated (on the recording thread of :mod:`ftcontrol.io.rerun_flush`, waited for before
+the next chunk is sent), so a process killed (even with SIGKILL) loses at most the chunk being
 simulated; Rerun reads a file without its footer.
 
 What a chunk costs is the number of Rerun calls more than its data: the columns are built
@@ -41,7 +41,7 @@ from ftcontrol.io import rerun_columns as cols
 from ftcontrol.io.blueprint import TIMELINE, frame_points, send_failure_marks
 from ftcontrol.io.rerun_cache import static_chunk
 from ftcontrol.io.rerun_events import detection_text, failure_text
-from ftcontrol.io.rerun_flush import BackgroundFlush, RecordingIO
+from ftcontrol.io.rerun_flush import FILE_FLUSH_TIMEOUT, RecordingSink, RecordingWriteError
 from ftcontrol.io.rerun_replay import PoseReplay
 from ftcontrol.io.rerun_trace import TRACE_STRIDE, segment_length, segment_rows
 from ftcontrol.io.rerun_view import BlueprintSender
@@ -89,11 +89,6 @@ def _finite_rows(pts: FloatArray) -> NDArray[np.int64] | None:
     if np.isfinite(pts).all():
         return None
     return np.flatnonzero(np.isfinite(pts).all(axis=1))
-
-
-class RecordingWriteError(OSError):
-    """The recording could not be written (the disk is full, the folder went away): one line,
-    not a traceback; the run's summary still says what was simulated."""
 
 
 class RecordingStreamer:
@@ -150,9 +145,10 @@ class RecordingStreamer:
         if live is not None:
             sinks.append(live)
         self.rec.set_sinks(*sinks)
-        self.flush_timeout = 10.0 if live is not None else 1e38  # a vanished viewer must not block the run
+        # a vanished viewer must not block the run, nor a file writer stuck on a full disk
+        self._sink = RecordingSink(self.rec, path, 10.0 if live is not None else FILE_FLUSH_TIMEOUT)
+        self._io = self._sink.io  # flushes, the camera and the closing, off the simulating thread
         self.sent = 0
-        self.failed: RecordingWriteError | None = None
         self.path = path
         self._moving = moving_bodies(model, kinematics)
         self._moving_ids = np.flatnonzero(self._moving)
@@ -163,8 +159,6 @@ class RecordingStreamer:
         self._record: RunTrace | None = None  # the trace sent (its rows [0, sent)), for the marks' spans
         self._failures: dict[str, tuple[float, float]] = {}  # joint -> (failure, detection) time
         self._view = BlueprintSender(self.rec, APPLICATION_ID, has_orientation=self.has_ori)
-        self._io = RecordingIO()  # flushes, the camera and the closing, off the simulating thread
-        self._flusher = BackgroundFlush(lambda: self._flush(self.flush_timeout), self._io)
         self._send = cols.sender(self.rec)
         self._log_static = cols.static_logger(self.rec)
         self._header(recording_name)
@@ -225,16 +219,6 @@ class RecordingStreamer:
             spans = {"w": [rec.w[:n], rec.min_r[:n]], "tracking": [rec.pos_err[:n], rec.ori_err[:n]], "q": [rec.q[:n]]}
             send_failure_marks(self.rec, fails, spans, style=self._style)
 
-    def _flush(self, timeout: float) -> None:
-        """Flush the sinks; a dead file writer (a full disk) becomes a :class:`RecordingWriteError`."""
-        if self.failed is not None:
-            raise self.failed
-        try:
-            self.rec.flush(timeout_sec=timeout)
-        except RuntimeError as exc:
-            self.failed = RecordingWriteError(f"cannot write the recording {self.path}: {exc} (is the disk full?)")
-            raise self.failed from None
-
     def _style(self, entity: str, key: Hashable, make: Callable[[], Any]) -> None:
         """Log the archetype ``make()`` as the entity's static style, once per recording
         (built once per process and ``key``: :func:`~ftcontrol.io.rerun_columns.static_batches`)."""
@@ -261,7 +245,7 @@ class RecordingStreamer:
             return
         # the previous chunk's flush started a chunk of simulation ago: wait until it is done
         # (on disk: a kill loses at most the chunk being written), then send this one
-        self._flusher.wait()
+        self._sink.wait()
         t = _f64(record.t)
         first = start == 0 or self._last_time is None
         replay = replay_kinematics(self.model, self.kin, _f64(record.q[start:stop]), self._replay)
@@ -284,7 +268,7 @@ class RecordingStreamer:
         self.sent = stop
         self._record = record
         if flush:
-            self._flusher.start()  # written while the next chunk is simulated
+            self._sink.start_flush()  # written while the next chunk is simulated
 
     def _rows_index(self, tc: FloatArray, index: cols.TimeIndex, rows: NDArray[np.int64] | None) -> cols.TimeIndex:
         """The time index of ``rows`` of the chunk (the shared one for every row: None)."""
@@ -410,20 +394,20 @@ class RecordingStreamer:
     def wait(self) -> None:
         """Wait until the file written by ``finish(wait=False)`` is complete (and raise what
         writing it raised)."""
-        self._io.wait()
+        self._sink.wait()
 
     def _finalize(self) -> None:
         """The last flush and the file's closing (its footer), on the recording thread."""
         try:
-            if self.failed is None:
-                self._flush(self.flush_timeout)
+            if self._sink.failed is None:
+                self._sink.flush()
         finally:
             self._view.close()
-            self.rec.disconnect()
+            self._sink.close()
 
     def _close_file(self) -> None:
         try:
-            self._flusher.close()  # every call submitted so far has run
+            self._sink.wait()  # every call submitted so far has run
         finally:
             self._finalize()
 

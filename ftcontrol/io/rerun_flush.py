@@ -15,6 +15,11 @@ them raised. The GIL is free while Rerun writes, so the two threads overlap.
 A recording's file writer can die on a full disk with a flush queued behind the failed
 write, and that flush (and the stream's closing) then never returns (Rerun 0.41): waits
 poll the disk (:func:`disk_is_full`) and give up rather than hang (:class:`WriterStuck`).
+
+Rerun 0.41 also keeps every recording a process made (with its batcher and writer threads)
+until ``rr.init``, even once nothing refers to it: :func:`release_recordings` frees them, so
+a process running many logged runs (``compare``, a notebook, the benchmarks) keeps two idle
+streams at most instead of two threads per stream ever made.
 """
 
 from __future__ import annotations
@@ -29,7 +34,7 @@ from pathlib import Path
 from typing import Any
 
 __all__ = ["FILE_FLUSH_TIMEOUT", "FLUSH_POLL", "RecordingIO", "RecordingSink", "RecordingWriteError", "WriterStuck",
-           "disk_is_full", "recording_thread"]
+           "disk_is_full", "recording_thread", "release_recordings"]
 
 FLUSH_POLL = 1.0
 """Seconds between looks at the disk while waiting for a recording's writer."""
@@ -195,9 +200,11 @@ class RecordingSink:
             raise self.fail("the disk is full") from None
 
     def close(self) -> None:
-        """The file's closing (its footer): disconnect the stream, or abandon it if it failed."""
+        """The file's closing (its footer): disconnect the stream, or abandon it if it failed;
+        then free the streams of earlier runs (:func:`release_recordings`)."""
         if self.failed is None:
             self.rec.disconnect()
+            release_recordings()  # the streams of earlier runs (this one is still referred to)
         else:
             self.abandon()
 
@@ -209,3 +216,27 @@ class RecordingSink:
             import rerun as rr
 
             rr.unregister_shutdown()
+
+
+def release_recordings() -> None:
+    """Free the recordings nothing refers to any more (Rerun keeps them, each with two
+    threads, until the next ``rr.init``): Rerun's own sweep
+    (``flush_and_cleanup_orphaned_recordings``), keeping the global recording (which that
+    sweep would clear). Skipped while a stream was abandoned: the sweep flushes every
+    recording, and a flush of one whose writer died never returns."""
+    if _ABANDONED:
+        return
+    import rerun as rr
+
+    try:
+        from rerun_bindings import flush_and_cleanup_orphaned_recordings
+    except ImportError:  # pragma: no cover - another SDK layout
+        return
+    keep = rr.get_global_data_recording()
+    try:
+        flush_and_cleanup_orphaned_recordings()
+    except RuntimeError:  # another recording's flush failed: its owner hears of it
+        pass
+    finally:
+        if keep is not None:
+            rr.set_global_data_recording(keep)

@@ -87,8 +87,11 @@ class BlueprintSender:
             self._camera(framing)
 
     def close(self) -> None:
-        """Drop the blueprint stream (after the last :meth:`reframe`)."""
-        self._stream = None
+        """Drop the blueprint stream (after the last :meth:`reframe`), disconnected first: its
+        memory sink refers to the stream, which would then never be freed (Rerun 0.41)."""
+        stream, self._stream = self._stream, None
+        if stream is not None:
+            stream.disconnect()
 
     def _camera(self, framing: Framing | None) -> None:
         """Add the camera (if any) to the blueprint and send what the blueprint got since the

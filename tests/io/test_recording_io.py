@@ -3,12 +3,25 @@ calling thread, on one thread shared by every recording; errors reach ``wait``."
 
 from __future__ import annotations
 
+import os
 import threading
 
 import pytest
+from conftest import SCENARIOS
 
+from ftcontrol.experiments.runner import run_scenario
 from ftcontrol.io.rerun_flush import RecordingIO, RecordingSink, RecordingWriteError, WriterStuck, disk_is_full
+from ftcontrol.io.rerun_read import read_series
+from ftcontrol.sim.scenario import load_scenario
 
+
+
+@pytest.fixture(autouse=True)
+def _no_abandoned_streams(monkeypatch) -> None:
+    """Streams the tests here abandon (fakes) stay out of the process's list."""
+    from ftcontrol.io import rerun_flush
+
+    monkeypatch.setattr(rerun_flush, "_ABANDONED", [])
 
 def test_calls_run_in_order_on_one_shared_thread() -> None:
     seen: list[tuple[int, int]] = []
@@ -104,3 +117,46 @@ def test_disk_is_full_reads_the_file_system(tmp_path) -> None:
     assert not disk_is_full(tmp_path / "run.rrd", reserve=1)
     assert disk_is_full(tmp_path / "run.rrd", reserve=1 << 62)
     assert disk_is_full(tmp_path / "gone" / "run.rrd")  # its folder went away
+
+
+def _threads() -> int:
+    return len(os.listdir("/proc/self/task"))
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc/self/task"), reason="counts threads in /proc (Linux)")
+def test_logged_runs_leave_no_streams_behind(tmp_path) -> None:
+    """Rerun 0.41 keeps every recording (a batcher and a writer thread each) until the next
+    ``rr.init``, and a blueprint stream with a memory sink forever: five more logged runs in
+    one process must not add a thread (nor keep the user's global recording from working)."""
+    import rerun as rr
+
+    user = rr.RecordingStream("someone-else")
+    before = rr.set_global_data_recording(user)
+    try:
+        sc = load_scenario(SCENARIOS / "planar3r_hold.toml")
+        run_scenario(sc, out_dir=tmp_path / "warm", log=True)
+        start = _threads()
+        for k in range(5):
+            res = run_scenario(sc, out_dir=tmp_path / f"run{k}", log=True)
+            t, _ = read_series(tmp_path / f"run{k}" / "run.rrd", "joints/q", 0)
+            assert t.size == res.record.size  # each file still whole
+        assert _threads() <= start
+        now = rr.get_global_data_recording()
+        assert now is not None and now.get_recording_id() == user.get_recording_id()
+    finally:
+        rr.set_global_data_recording(before)
+
+
+def test_release_skips_the_sweep_while_a_stream_is_abandoned(monkeypatch) -> None:
+    """The sweep flushes every recording; one whose file writer died never finishes a flush."""
+    import rerun_bindings
+
+    from ftcontrol.io import rerun_flush
+
+    swept: list[int] = []
+    monkeypatch.setattr(rerun_bindings, "flush_and_cleanup_orphaned_recordings", lambda: swept.append(1))
+    rerun_flush.release_recordings()
+    assert swept == [1]
+    monkeypatch.setattr(rerun_flush, "_ABANDONED", [object()])
+    rerun_flush.release_recordings()
+    assert swept == [1]

@@ -79,7 +79,7 @@ def run(quick: bool, ray: bool) -> dict[str, Any]:
         res[f"{pre}speedup_2_workers"] = c["2"]["cells_per_s"] / c["1"]["cells_per_s"]
         res[f"{pre}steady_speedup_2_workers"] = c["2"]["steady_cells_per_s"] / c["1"]["steady_cells_per_s"]
         res[f"{pre}steady_speedup_vs_ceiling"] = res[f"{pre}steady_speedup_2_workers"] / res["campaign_parallel_ceiling_2"]
-    res["logging"] = suite_system.logging_overhead(3 if quick else 20)
+    res["logging"] = suite_system.logging_overhead(3 if quick else 40)
     res["logging_overhead"] = res["logging"]["overhead"]
     res["startup"] = suite_system.startup(2 if quick else 5)
     res["startup_s"] = res["startup"]["median_s"]

@@ -41,6 +41,7 @@ FLUSH_POLL = 1.0
 FILE_FLUSH_TIMEOUT = 300.0
 """Seconds a flush of a recording file may take before its writer is judged stuck."""
 
+
 class _RecordingThread:
     """One daemon thread running submitted calls in order (a daemon, as a call stuck in a
     dead sink must not keep the interpreter from exiting)."""

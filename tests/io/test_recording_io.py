@@ -1,5 +1,6 @@
 """The recording thread (:mod:`ftcontrol.io.rerun_flush`): calls run in order, off the
-calling thread, on one thread shared by every recording; errors reach ``wait``."""
+calling thread, on one thread shared by every recording; errors reach ``wait``; a stuck
+file writer becomes a write error, not a hang; logged runs leave no Rerun streams behind."""
 
 from __future__ import annotations
 
@@ -15,13 +16,13 @@ from ftcontrol.io.rerun_read import read_series
 from ftcontrol.sim.scenario import load_scenario
 
 
-
 @pytest.fixture(autouse=True)
 def _no_abandoned_streams(monkeypatch) -> None:
     """Streams the tests here abandon (fakes) stay out of the process's list."""
     from ftcontrol.io import rerun_flush
 
     monkeypatch.setattr(rerun_flush, "_ABANDONED", [])
+
 
 def test_calls_run_in_order_on_one_shared_thread() -> None:
     seen: list[tuple[int, int]] = []

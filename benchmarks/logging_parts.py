@@ -3,15 +3,21 @@
 Usage::
 
     PYTHONPATH=. python benchmarks/logging_parts.py [--pairs 100] [--runs 30] [--only ablation|parts|threads]
+        [--variants "full,separate process"]
 
 Three measurements of ``run_scenario`` on the default scenario, in this process:
 
 * ``ablation``: interleaved rounds of an unlogged run and logged runs with parts of the
   recording left out (``full``; ``no blueprint``: neither the blueprint nor its camera;
   ``no arm``: ``geometry=False``, neither the arm's geometry nor its body poses; ``open and
-  close only``: the recording opened, its properties sent, closed). Per variant the median
-  and quartiles over ``--pairs`` rounds of (logged - unlogged) wall time: what each part
-  costs a run, with whatever it costs on other threads.
+  close only``: the recording opened, its properties sent, closed), and logged runs with the
+  same recording made elsewhere (``static part first``: the arm's geometry, the fixed bodies,
+  the target path and the blueprint, its camera on the arm's start and the path, sent when
+  the recording opens, before the simulation, instead of with the first chunk; ``separate
+  process``: the recording made by the helper process of :mod:`ftcontrol.io.recorder`, what
+  ``run_scenario`` does by default once the helper is ready; every other variant records in
+  this process, ``recorder="thread"``). Per variant the median and quartiles over ``--pairs`` rounds of (logged -
+  unlogged) wall time: what each part costs a run, with whatever it costs on other threads.
 * ``parts``: medians over ``--runs`` logged runs of the wall time of the recording's steps
   on the threads they run on (opening, the chunk and its parts, the closing part on the
   simulating thread; the summary's computation, which overlaps the closing; the wait for
@@ -41,8 +47,12 @@ from typing import Any
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 
+import numpy as np  # noqa: E402
+
 from ftcontrol.experiments import runner  # noqa: E402
 from ftcontrol.io import rerun_flush, rerun_stream  # noqa: E402
+from ftcontrol.io.blueprint import frame_points  # noqa: E402
+from ftcontrol.io.rerun_arm import framing_points, replay_kinematics  # noqa: E402
 from ftcontrol.sim.scenario import default_scenario_path, load_scenario  # noqa: E402
 
 Streamer = rerun_stream.RecordingStreamer
@@ -83,17 +93,63 @@ def _open_close_only() -> contextlib.AbstractContextManager[None]:
     return _patched(Streamer, send=send, finish=finish)
 
 
+_START_Q: list[Any] = [None]  # the start configuration of the simulation built last
+
+
+class _StaticFirst(Streamer):  # type: ignore[misc, valid-type]
+    """The streamer sending its static part and blueprint when it opens (``static part first``)."""
+
+    def __init__(self, *a: Any, **k: Any) -> None:
+        super().__init__(*a, **k)
+        replay = replay_kinematics(self.model, self.kin, np.asarray(_START_Q[0], dtype=float).reshape(1, -1),
+                                   self._replay)
+        super()._first_chunk(None, 0, 0, replay)  # type: ignore[arg-type]  # the runner gives the path
+        self._frame_pts.append(framing_points(self.model, self.kin, replay, samples=1, body_ids=self._arm_ids))
+        self._view.reframe(frame_points(np.concatenate(self._frame_pts, axis=0)))
+        self._early = True
+
+    def _first_chunk(self, *a: Any) -> None:
+        """Sent already."""
+
+    def _send_view(self) -> None:
+        if self._early:  # the first chunk's: sent already (the closing one re-frames the camera)
+            self._early = False
+            return
+        super()._send_view()
+
+
+def _static_first() -> contextlib.AbstractContextManager[Any]:
+    build = runner.build_simulation
+
+    def remember_start(*a: Any, **k: Any) -> Any:
+        sim = build(*a, **k)
+        _START_Q[0] = sim.q0
+        return sim
+
+    stack = contextlib.ExitStack()
+    stack.enter_context(_patched(runner, build_simulation=remember_start))
+    stack.enter_context(_patched(rerun_stream, RecordingStreamer=_StaticFirst))
+    return stack
+
+
 VARIANTS: dict[str, Callable[[], contextlib.AbstractContextManager[None]]] = {
     "full": contextlib.nullcontext,
     "no blueprint": lambda: _patched(Streamer, _send_view=lambda self: None),
     "no arm": _no_arm,
     "open and close only": _open_close_only,
+    "static part first": _static_first,
+    "separate process": contextlib.nullcontext,
 }
+DEFAULT_VARIANTS = [v for v in VARIANTS if v != "separate process"]
+"""What ``--variants`` defaults to: the separate process is measured on its own (``--variants
+"full,separate process"``), as its process shares the machine's two cores with every run."""
 
 
-def _run(sc: Any, out: Path, log: bool) -> float:
+def _run(sc: Any, out: Path, log: bool, variant: str = "full") -> float:
+    """One run; every variant but the separate process records in this process (where the
+    patches apply)."""
     t0 = time.perf_counter()
-    runner.run_scenario(sc, out_dir=out, log=log)
+    runner.run_scenario(sc, out_dir=out, log=log, recorder="process" if variant == "separate process" else "thread")
     return time.perf_counter() - t0
 
 
@@ -102,21 +158,21 @@ def _quartiles(x: list[float]) -> tuple[float, float, float]:
     return s[len(s) // 4], statistics.median(s), s[(3 * len(s)) // 4]
 
 
-def ablation(sc: Any, tmp: Path, pairs: int) -> dict[str, Any]:
+def ablation(sc: Any, tmp: Path, pairs: int, variants: list[str]) -> dict[str, Any]:
     """Median and quartiles of (logged variant - unlogged) wall time, in seconds."""
-    names = ["off", *VARIANTS]
+    names = ["off", *variants]
     for v in names:  # warm-up: imports, caches, compiled kernels
         with VARIANTS.get(v, contextlib.nullcontext)():
-            _run(sc, tmp / f"warm-{v}", v != "off")
-    diff: dict[str, list[float]] = {v: [] for v in VARIANTS}
+            _run(sc, tmp / f"warm-{v}", v != "off", v)
+    diff: dict[str, list[float]] = {v: [] for v in variants}
     off: list[float] = []
     for k in range(pairs):
         t: dict[str, float] = {}
         for v in names if k % 2 == 0 else names[::-1]:  # no order bias
             with VARIANTS.get(v, contextlib.nullcontext)():
-                t[v] = _run(sc, tmp / f"{k}-{v}", v != "off")
+                t[v] = _run(sc, tmp / f"{k}-{v}", v != "off", v)
         off.append(t["off"])
-        for v in VARIANTS:
+        for v in variants:
             diff[v].append(t[v] - t["off"])
     out: dict[str, Any] = {"off_s": statistics.median(off)}
     for v, d in diff.items():
@@ -162,7 +218,7 @@ def threads(sc: Any, tmp: Path, runs: int) -> list[dict[str, int]]:
     """OS threads and peak RSS (MB) after every tenth of ``runs`` logged runs."""
     out = []
     for k in range(runs):
-        runner.run_scenario(sc, out_dir=tmp / f"threads-{k}", log=True)
+        runner.run_scenario(sc, out_dir=tmp / f"threads-{k}", log=True, recorder="thread")
         if k % max(1, runs // 10) == 0 or k == runs - 1:
             out.append({"runs": k + 1, "threads": len(os.listdir("/proc/self/task")),
                         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss // 1024})
@@ -174,13 +230,18 @@ def main() -> None:
     ap.add_argument("--pairs", type=int, default=100, help="interleaved rounds of the ablation (default 100)")
     ap.add_argument("--runs", type=int, default=30, help="logged runs timed part by part, and for the threads")
     ap.add_argument("--only", choices=("ablation", "parts", "threads"), help="one of the three measurements")
+    ap.add_argument("--variants", help="comma-separated ablation variants (default: all but the separate process): " + ", ".join(VARIANTS))
     args = ap.parse_args()
     sc = load_scenario(default_scenario_path())
     with tempfile.TemporaryDirectory(prefix="ftcontrol-logging-") as tmp:
         if args.only in (None, "ablation"):
-            ab = ablation(sc, Path(tmp), args.pairs)
+            variants = DEFAULT_VARIANTS if args.variants is None else [v.strip() for v in args.variants.split(",")]
+            unknown = [v for v in variants if v not in VARIANTS]
+            if unknown:
+                ap.error(f"--variants: unknown {', '.join(unknown)} (known: {', '.join(VARIANTS)})")
+            ab = ablation(sc, Path(tmp), args.pairs, variants)
             print(f"ablation over {args.pairs} interleaved rounds (unlogged run: median {ab['off_s'] * 1e3:.1f} ms)")
-            for v in VARIANTS:
+            for v in variants:
                 r = ab[v]
                 print(f"  {v:20s} +{r['median_s'] * 1e3:5.1f} ms ({r['median_s'] / ab['off_s']:+.1%}); "
                       f"quartiles {r['q25_s'] * 1e3:+.1f} / {r['q75_s'] * 1e3:+.1f} ms")

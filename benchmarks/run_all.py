@@ -18,7 +18,9 @@ single numbers vary, so run it more than once and compare):
 * ``scaling``: a relative-maximin step (position task) on 7-, 14-, 28- and 56-joint serial
   chains built from the iiwa's DH table with the ``model from-dh`` builder, and the fitted
   exponent ``b`` of ``t = a n^b``.
-* ``logging``: a default run's wall time with the Rerun recording on and off.
+* ``logging``: a default run's wall time with the Rerun recording on and off, recorded by
+  the helper process (the default once it is ready; ``logging_overhead``) and in-process
+  (``recorder="thread"``, what a single ``ftcontrol run`` does; ``logging_overhead_in_process``).
 * ``startup_s``: a fresh interpreter to the first control step of the default scenario.
 * ``campaign``: cells per second of the iiwa position campaign's cells (170: min-norm and
   relative-maximin, 7 joints, 12 failure times, plus the two failure-free cells) with 1 and 2
@@ -63,8 +65,12 @@ def run(quick: bool, ray: bool) -> dict[str, Any]:
     res["step_parts_us"] = suite_step.step_parts(steps)
     res["scaling"] = suite_step.scaling(steps // 2)
     res["chain56_step_us"] = res["scaling"]["step_us"]["56"]
-    # the campaign before the logging runs: those leave Rerun's native threads in this
-    # process, and a process with such threads spawns its workers instead of forking them
+    # the logging runs in a process of their own (Rerun's native threads, which a process
+    # with logged runs keeps, would make this one spawn its workers, not fork them), and
+    # before the campaigns (Ray's processes take seconds to end after its campaign)
+    res["logging"] = suite_system.logging_overhead(3 if quick else 40)
+    res["logging_overhead"] = res["logging"]["overhead"]
+    res["logging_overhead_in_process"] = res["logging"]["in_process"]["overhead"]
     times = "1" if quick else "12"
     res["campaign_start_method"] = suite_system.local_start_method()
     res["campaign"] = {"local": suite_system.campaign((1, 2), times)}
@@ -79,8 +85,6 @@ def run(quick: bool, ray: bool) -> dict[str, Any]:
         res[f"{pre}speedup_2_workers"] = c["2"]["cells_per_s"] / c["1"]["cells_per_s"]
         res[f"{pre}steady_speedup_2_workers"] = c["2"]["steady_cells_per_s"] / c["1"]["steady_cells_per_s"]
         res[f"{pre}steady_speedup_vs_ceiling"] = res[f"{pre}steady_speedup_2_workers"] / res["campaign_parallel_ceiling_2"]
-    res["logging"] = suite_system.logging_overhead(3 if quick else 40)
-    res["logging_overhead"] = res["logging"]["overhead"]
     res["startup"] = suite_system.startup(2 if quick else 5)
     res["startup_s"] = res["startup"]["median_s"]
     return res
@@ -106,7 +110,11 @@ def table(res: dict[str, Any]) -> str:
     lg = res["logging"]
     L.append(f"default run: logging on {lg['log_on_s']:.3f} s, off {lg['log_off_s']:.3f} s -> overhead {100 * lg['overhead']:.1f} % "
              f"(+{1e3 * (lg['log_on_s'] - lg['log_off_s']):.1f} ms; pairs' quartiles {100 * lg['overhead_q25']:.1f} - "
-             f"{100 * lg['overhead_q75']:.1f} %; simulating thread's CPU {100 * lg['overhead_cpu']:.1f} %)")
+             f"{100 * lg['overhead_q75']:.1f} %; simulating thread's CPU {100 * lg['overhead_cpu']:.1f} %; recorded by the helper process)")
+    ip = lg["in_process"]
+    L.append(f"  recorded in-process: on {ip['log_on_s']:.3f} s, off {ip['log_off_s']:.3f} s -> overhead {100 * ip['overhead']:.1f} % "
+             f"(+{1e3 * (ip['log_on_s'] - ip['log_off_s']):.1f} ms; pairs' quartiles {100 * ip['overhead_q25']:.1f} - "
+             f"{100 * ip['overhead_q75']:.1f} %)")
     L.append(f"start-up to first control step: {res['startup_s']:.2f} s (runs: {', '.join(f'{t:.2f}' for t in res['startup']['all_s'])})")
     for backend, c in res["campaign"].items():
         for w, r in c.items():

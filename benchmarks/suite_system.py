@@ -7,6 +7,7 @@ campaign cells at once (against one alone): the ceiling of any two-worker speed-
 
 from __future__ import annotations
 
+import json
 import os
 import statistics
 import subprocess
@@ -19,29 +20,21 @@ from typing import Any
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def logging_overhead(repeats: int) -> dict[str, Any]:
-    """``run_scenario`` on the default scenario with ``log=True`` and ``log=False`` (both with
-    an output folder, so both write ``summary.json``), alternated ``repeats`` times in this
-    process (on first, then off first); ``overhead`` = median(on) / median(off) - 1 (wall time). The same of the calling
-    thread's CPU time (``overhead_cpu``: what the logging costs the simulating thread, less
-    sensitive to other load on the machine) and of the process's (``overhead_process_cpu``:
-    Rerun's writer threads included)."""
+def _overhead(sc: Any, tmp: Path, repeats: int, recorder: str) -> dict[str, Any]:
+    """Logged and unlogged runs of ``sc`` alternated ``repeats`` times (on first, then off
+    first); wall times and CPU times (calling thread, process) of each."""
     from ftcontrol.experiments.runner import run_scenario
-    from ftcontrol.sim.scenario import default_scenario_path, load_scenario
 
-    sc = load_scenario(default_scenario_path())
     on: list[float] = []
     off: list[float] = []
     cpu: dict[bool, list[tuple[float, float]]] = {True: [], False: []}
-    with tempfile.TemporaryDirectory() as tmp:
-        run_scenario(sc, out_dir=Path(tmp) / "warm", log=True)  # imports, caches
-        for k in range(repeats):
-            pair = ((True, on), (False, off))
-            for log, acc in pair if k % 2 == 0 else pair[::-1]:  # on first, then off first: no order bias
-                t0, c0, p0 = time.perf_counter(), time.thread_time(), time.process_time()
-                run_scenario(sc, out_dir=Path(tmp) / f"{k}-{log}", log=log)
-                acc.append(time.perf_counter() - t0)
-                cpu[log].append((time.thread_time() - c0, time.process_time() - p0))
+    for k in range(repeats):
+        pair = ((True, on), (False, off))
+        for log, acc in pair if k % 2 == 0 else pair[::-1]:  # on first, then off first: no order bias
+            t0, c0, p0 = time.perf_counter(), time.thread_time(), time.process_time()
+            run_scenario(sc, out_dir=tmp / f"{recorder}-{k}-{log}", log=log, recorder=recorder)
+            acc.append(time.perf_counter() - t0)
+            cpu[log].append((time.thread_time() - c0, time.process_time() - p0))
     a, b = statistics.median(on), statistics.median(off)
     (ca, pa), (cb, pb) = ([statistics.median(x[i] for x in cpu[log]) for i in (0, 1)] for log in (True, False))
     pairs = sorted(x / y - 1.0 for x, y in zip(on, off))
@@ -50,6 +43,39 @@ def logging_overhead(repeats: int) -> dict[str, Any]:
             "on_all_s": on, "off_all_s": off,
             "log_on_cpu_s": ca, "log_off_cpu_s": cb, "overhead_cpu": ca / cb - 1.0,
             "overhead_process_cpu": pa / pb - 1.0}
+
+
+def logging_overhead(repeats: int) -> dict[str, Any]:
+    """:func:`logging_overhead_here` in a fresh process of its own, so that what earlier
+    benchmarks leave in this one (Ray's threads, worker pools) does not share the machine
+    with the runs timed."""
+    code = f"import json, suite_system; print('LOGGING', json.dumps(suite_system.logging_overhead_here({int(repeats)})))"
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), str(ROOT / "benchmarks")])}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True)
+    line = next(ln for ln in out.stdout.splitlines() if ln.startswith("LOGGING "))
+    return json.loads(line.split(" ", 1)[1])  # type: ignore[no-any-return]
+
+
+def logging_overhead_here(repeats: int) -> dict[str, Any]:
+    """``run_scenario`` on the default scenario with ``log=True`` and ``log=False`` (both with
+    an output folder, so both write ``summary.json``), alternated ``repeats`` times in this
+    process; ``overhead`` = median(on) / median(off) - 1 (wall time), with the default
+    ``recorder="auto"``: the recording made by the helper process
+    (:mod:`ftcontrol.io.recorder`), started and warmed first, as in any process once its
+    first runs are done. The same of the calling thread's CPU time (``overhead_cpu``: what
+    the logging costs the simulating thread) and of this process's (``overhead_process_cpu``;
+    the helper's is not counted). ``in_process``: the same with ``recorder="thread"`` (the
+    recording made in this process, what a single ``ftcontrol run`` does)."""
+    from ftcontrol.experiments.runner import run_scenario
+    from ftcontrol.sim.scenario import default_scenario_path, load_scenario
+
+    sc = load_scenario(default_scenario_path())
+    with tempfile.TemporaryDirectory() as tmp:
+        run_scenario(sc, out_dir=Path(tmp) / "warm", log=True, recorder="process")  # the helper started and ready
+        run_scenario(sc, out_dir=Path(tmp) / "warm-thread", log=True, recorder="thread")  # imports, caches
+        out = _overhead(sc, Path(tmp), repeats, "auto")
+        out["in_process"] = _overhead(sc, Path(tmp), repeats, "thread")
+    return out
 
 
 _FIRST_STEP = """

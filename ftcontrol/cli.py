@@ -133,7 +133,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     try:
         res = run_scenario(
             sc, strategy=args.strategy, out_dir=make, log=not args.no_log, spawn=args.spawn, connect=args.connect,
-            progress=not args.json and sys.stderr.isatty(),
+            progress=not args.json and sys.stderr.isatty(), recorder="thread",  # one run: a helper would not be ready
         )
     except KeyboardInterrupt as exc:
         return interrupted(exc, f"partial results in {make.made or '(nothing written)'} (summary marked incomplete)")

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from ftcontrol.errors import InputError
 from ftcontrol.sim.start_search import start_measure
 from ftcontrol.sim.trace import RunTrace
 from ftcontrol.sim.scenario import Scenario
@@ -20,7 +21,7 @@ from ftcontrol.io.rerun_flush import RecordingWriteError
 from ftcontrol.io.signals import Interrupted, deferred, pending, raise_if_pending
 from ftcontrol.io.summary import summarize
 
-__all__ = ["PARTIAL_RRD_NAME", "RRD_NAME", "RunResult", "run_scenario", "summary_of"]
+__all__ = ["PARTIAL_RRD_NAME", "RECORDERS", "RRD_NAME", "RunResult", "run_scenario", "summary_of"]
 
 
 @dataclass
@@ -74,6 +75,9 @@ SIGKILL (or a power cut) leaves ``run.partial.rrd``, readable up to its last chu
 ``summary.json`` whose ``status`` is still ``"running"``."""
 
 
+RECORDERS = ("auto", "process", "thread")
+"""Where :func:`run_scenario` makes the recording file (its ``recorder`` argument)."""
+
 CHUNK_WALL = 0.25
 """Wall-clock seconds between two chunks of a streamed recording (at most this much of a
 run's work is lost to a SIGKILL; a live viewer is updated at least this often)."""
@@ -92,6 +96,7 @@ def run_scenario(
     chunk_time: float | None = None,
     chunk_wall: float | None = CHUNK_WALL,
     on_live_message: Callable[[str], None] | None = None,
+    recorder: str = "auto",
 ) -> RunResult:
     """Build and run ``scenario``, streaming ``out_dir/run.rrd`` (if ``log``) and writing
     ``out_dir/summary.json`` (if ``out_dir``).
@@ -112,7 +117,18 @@ def run_scenario(
             validated (so that nothing is created for a bad scenario).
         on_live_message: receives the one-line reason when no live viewer could be opened
             (default: printed on stderr).
+        recorder: where the recording file is made: ``"thread"`` in this process (on the
+            simulating thread and a recording thread), ``"process"`` in a helper process of
+            its own (:mod:`ftcontrol.io.recorder`, started if need be and waited for; in
+            this process if none can be started), or
+            ``"auto"``: in the helper if one is ready (one is started for the runs after
+            this one), else in this process. The file is the same. A run with a live
+            viewer records in this process. With the default ``chunk_wall`` a run the
+            helper records sends it its rows every
+            :data:`~ftcontrol.io.recorder.CHUNK_WALL` seconds.
     """
+    if recorder not in RECORDERS:
+        raise InputError(f"recorder must be one of {', '.join(RECORDERS)}, got {recorder!r}", field="recorder")
     sim = build_simulation(scenario, strategy=strategy)
     if connect is not None:
         from ftcontrol.io.rerun_live import check_connect_url
@@ -123,7 +139,9 @@ def run_scenario(
     name = recording_name or f"{scenario.display_name} [{sim.controller.config.strategy}]"
     summary_path = None if out_dir is None else out_dir / "summary.json"
     with deferred(raise_at_end=False):  # a signal now stops the run before its first step
-        streamer = _open_streamer(sim, out_dir, log, spawn, connect, name, on_live_message)
+        streamer = _open_streamer(sim, out_dir, log, spawn, connect, name, on_live_message, recorder)
+        if chunk_wall == CHUNK_WALL:
+            chunk_wall = getattr(streamer, "chunk_wall", chunk_wall)
         if summary_path is not None:
             atomic_write_json(summary_path, summary_of(sim, sim_empty_trace(sim), "running"))
 
@@ -198,9 +216,11 @@ def _simulate(sim: Simulation, progress: bool, on_chunk: Any, chunk_time: float 
 
 def _open_streamer(
     sim: Simulation, out_dir: Path | None, log: bool, spawn: bool, connect: str | None, name: str,
-    on_live_message: Callable[[str], None] | None,
+    on_live_message: Callable[[str], None] | None, recorder: str = "thread",
 ) -> Any:
-    """The recording streamer (file ``run.partial.rrd`` and/or a live viewer), or None."""
+    """The recording streamer (file ``run.partial.rrd`` and/or a live viewer), or None:
+    :class:`~ftcontrol.io.recorder.RemoteStreamer` for a file only when ``recorder`` says so
+    and the helper is ready (see :func:`run_scenario`)."""
     live = None
     if spawn or connect:
         from ftcontrol.io.rerun_live import open_live
@@ -213,14 +233,20 @@ def _open_streamer(
     path = out_dir / PARTIAL_RRD_NAME if (out_dir is not None and log) else None
     if path is None and live is None:
         return None
-    from ftcontrol.io.rerun_stream import RecordingStreamer
-
     if out_dir is not None:
         out_dir.mkdir(parents=True, exist_ok=True)
-    return RecordingStreamer(
-        path, model=sim.model, model_path=sim.scenario.model_path, kinematics=sim.kinematics, recording_name=name,
-        target_path_points=sim.path.positions(400), expected_steps=sim.control_steps, live=live,
-    )
+    args: dict[str, Any] = dict(model=sim.model, model_path=sim.scenario.model_path, kinematics=sim.kinematics,
+                                recording_name=name, target_path_points=sim.path.positions(400),
+                                expected_steps=sim.control_steps)
+    if live is None and path is not None and recorder != "thread":
+        from ftcontrol.io.recorder import remote_streamer
+
+        remote = remote_streamer(path, wait=recorder == "process", **args)
+        if remote is not None:
+            return remote
+    from ftcontrol.io.rerun_stream import RecordingStreamer
+
+    return RecordingStreamer(path, live=live, **args)
 
 
 def _close_streamer(

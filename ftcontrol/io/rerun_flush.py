@@ -200,12 +200,13 @@ class RecordingSink:
             self.abandon()
             raise self.fail("the disk is full") from None
 
-    def close(self) -> None:
+    def close(self, *, release: bool = True) -> None:
         """The file's closing (its footer): disconnect the stream, or abandon it if it failed;
-        then free the streams of earlier runs (:func:`release_recordings`)."""
+        then (``release``) free the streams of earlier runs (:func:`release_recordings`)."""
         if self.failed is None:
             self.rec.disconnect()
-            release_recordings()  # the streams of earlier runs (this one is still referred to)
+            if release:
+                release_recordings()  # the streams of earlier runs (this one is still referred to)
         else:
             self.abandon()
 

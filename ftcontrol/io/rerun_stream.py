@@ -41,7 +41,7 @@ from ftcontrol.io import rerun_columns as cols
 from ftcontrol.io.blueprint import TIMELINE, frame_points, send_failure_marks
 from ftcontrol.io.rerun_cache import static_chunk
 from ftcontrol.io.rerun_events import detection_text, failure_text
-from ftcontrol.io.rerun_flush import FILE_FLUSH_TIMEOUT, RecordingSink, RecordingWriteError
+from ftcontrol.io.rerun_flush import FILE_FLUSH_TIMEOUT, RecordingSink, RecordingWriteError, release_recordings
 from ftcontrol.io.rerun_replay import PoseReplay
 from ftcontrol.io.rerun_trace import TRACE_STRIDE, segment_length, segment_rows
 from ftcontrol.io.rerun_view import BlueprintSender
@@ -94,6 +94,9 @@ def _finite_rows(pts: FloatArray) -> NDArray[np.int64] | None:
 class RecordingStreamer:
     """Send one run to a recording file (and a live viewer) chunk by chunk.
 
+    Set :attr:`defer_release` to call :meth:`release` yourself once the file is complete
+    (the helper process of :mod:`ftcontrol.io.recorder` does, after answering).
+
     Args:
         path: the ``.rrd`` file (its folder is created), or None for a live-only stream.
         model, model_path, kinematics: the compiled model, its MJCF file, the arm.
@@ -104,6 +107,8 @@ class RecordingStreamer:
         geometry: log the arm's geometry and body poses.
         live: an extra sink (``rr.GrpcSink``) streaming to a viewer, or None.
     """
+
+    defer_release = False
 
     def __init__(
         self,
@@ -397,13 +402,23 @@ class RecordingStreamer:
         self._sink.wait()
 
     def _finalize(self) -> None:
-        """The last flush and the file's closing (its footer), on the recording thread."""
+        """The last flush and the file's closing (its footer), on the recording thread; then
+        the blueprint stream's and earlier streams' release (:meth:`release`), unless
+        :attr:`defer_release`."""
         try:
             if self._sink.failed is None:
                 self._sink.flush()
         finally:
-            self._view.close()
-            self._sink.close()
+            self._sink.close(release=False)
+            if not self.defer_release:
+                self.release()
+
+    def release(self) -> None:
+        """Drop the blueprint stream and free the streams of earlier runs (after the file is
+        complete: what nothing waits for)."""
+        self._view.close()
+        if self._sink.failed is None:
+            release_recordings()
 
     def _close_file(self) -> None:
         try:

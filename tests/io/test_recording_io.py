@@ -135,10 +135,10 @@ def test_logged_runs_leave_no_streams_behind(tmp_path) -> None:
     before = rr.set_global_data_recording(user)
     try:
         sc = load_scenario(SCENARIOS / "planar3r_hold.toml")
-        run_scenario(sc, out_dir=tmp_path / "warm", log=True)
+        run_scenario(sc, out_dir=tmp_path / "warm", log=True, recorder="thread")
         start = _threads()
         for k in range(5):
-            res = run_scenario(sc, out_dir=tmp_path / f"run{k}", log=True)
+            res = run_scenario(sc, out_dir=tmp_path / f"run{k}", log=True, recorder="thread")
             t, _ = read_series(tmp_path / f"run{k}" / "run.rrd", "joints/q", 0)
             assert t.size == res.record.size  # each file still whole
         assert _threads() <= start

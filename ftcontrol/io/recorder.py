@@ -1,0 +1,377 @@
+"""A run's recording made in a helper process of its own, while the run is simulated.
+
+Writing a recording on the simulating thread costs a default run (0.09 s) about 14 ms: the
+Rerun work of one recording (some 35 calls building and sending chunks, the blueprint, the
+flushes and the file's footer), which the GIL keeps from overlapping the simulation, on
+whichever thread of the process it runs. A helper process has a GIL of its own:
+:class:`RemoteStreamer` sends it the trace's new rows every :data:`CHUNK_WALL` seconds of
+the run, and it runs the same :class:`~ftcontrol.io.rerun_stream.RecordingStreamer` with
+them on the machine's other core while the run goes on, so that after the run only its
+last rows, the closing properties and the file's footer remain to be written. The file is
+the same as the one written in-process (``tests/io/test_recorder.py``).
+
+One helper per process (:func:`recorder`), started by the first run that asks for it and
+reused by the runs after it, ended when the process exits. Starting it takes about a
+second (its own imports), so with ``recorder="auto"`` (see
+:func:`~ftcontrol.experiments.runner.run_scenario`) a run uses it only once it is ready and
+records in-process before: a process running several logged runs (``ftcontrol compare``, a
+notebook, the benchmarks) gains from the second or third run on.
+
+Signals and crashes: the helper runs in a session of its own, so that a Ctrl-C or a
+terminal's hang-up reaches only the simulating process, which decides what it means (an
+interrupted run's recording is completed as such). When its pipe closes without a
+``finish`` (the simulating process was killed or crashed) the helper completes the
+recording it was making as incomplete (it stays ``run.partial.rrd``) and exits. A helper
+that dies is a :class:`~ftcontrol.io.rerun_flush.RecordingWriteError` of the run it was
+recording, and the next run starts another.
+"""
+
+from __future__ import annotations
+
+import atexit
+import os
+import pickle
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+import traceback
+from multiprocessing.connection import Connection
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ftcontrol.io.rerun_flush import RecordingWriteError
+
+__all__ = ["CHUNK_WALL", "READY_TIMEOUT", "Recorder", "RecorderError", "RemoteStreamer", "recorder", "remote_streamer"]
+
+CHUNK_WALL = 0.05
+"""Wall-clock seconds between two sends of rows to the helper (the runner's default chunk
+period for a run it records: a killed process loses at most this much of the recording)."""
+
+READY_TIMEOUT = 60.0
+"""Seconds :func:`recorder` waits for a helper to start when asked to wait."""
+
+_FIELDS = ("t", "q", "qdot_cmd", "ee_pos", "ee_quat", "target_pos", "target_quat", "pos_err", "ori_err", "r", "w",
+           "w_reduced", "min_r", "working", "locked", "slack", "at_limit")
+"""Every per-step array of a :class:`~ftcontrol.sim.trace.RunTrace` (all are sent)."""
+
+
+class RecorderError(RuntimeError):
+    """The helper failed other than by not being able to write (a bug): its traceback."""
+
+
+class Recorder:
+    """The helper process and the simulating process's end of its pipe."""
+
+    def __init__(self) -> None:
+        ours, theirs = socket.socketpair()
+        root = str(Path(__file__).resolve().parents[2])  # the folder holding the ftcontrol package
+        env = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in (root, os.environ.get("PYTHONPATH")) if p)}
+        try:
+            self.proc = subprocess.Popen(
+                [sys.executable, "-m", "ftcontrol.io.recorder", str(theirs.fileno())], pass_fds=(theirs.fileno(),),
+                stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, env=env, start_new_session=True)
+        finally:
+            theirs.close()
+        self.conn = Connection(ours.detach())
+        self.pid = os.getpid()
+        self.ready = False
+        self.busy = False  # a recording is open in the helper (sent "open", no "done" read yet)
+
+    def alive(self) -> bool:
+        return self.proc.poll() is None
+
+    def poll_ready(self, timeout: float = 0.0) -> bool:
+        """Whether the helper has started (waiting up to ``timeout`` seconds for it)."""
+        deadline = time.monotonic() + timeout
+        while not self.ready and self.alive():
+            try:
+                if self.conn.poll(max(0.0, min(0.5, deadline - time.monotonic()))):
+                    self.ready = self.conn.recv() == ("ready",)
+                    continue
+            except (EOFError, OSError):
+                return False
+            if time.monotonic() >= deadline:
+                break
+        return self.ready and self.alive()
+
+    def stop(self) -> None:
+        """Close the pipe (a helper with a recording open completes it, as incomplete, and
+        exits) and reap the helper: killed if it does not end within a few seconds (or at
+        once while it is still starting)."""
+        self.conn.close()
+        try:
+            self.proc.wait(timeout=30.0 if self.busy else 2.0 if self.ready else 0.0)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait()
+
+
+_RECORDER: Recorder | None = None
+_LOCK = threading.RLock()
+_GAVE_UP: set[int] = set()  # processes whose helper died before it was ready (or could not start)
+
+
+def recorder(*, start: bool = True, wait: bool = False) -> Recorder | None:
+    """This process's helper if it is ready and not recording (None otherwise); ``start``:
+    start one if there is none (or it died); ``wait``: wait up to :data:`READY_TIMEOUT`
+    seconds for it to be ready. A helper made before a fork belongs to the parent: the child
+    starts its own. A helper that dies before it is ready is not started again in this
+    process. None on Windows (no helper there: runs record in-process)."""
+    global _RECORDER
+    if sys.platform == "win32":
+        return None
+    with _LOCK:
+        rec = _RECORDER
+        if rec is not None and rec.pid == os.getpid() and not rec.alive() and not rec.ready:
+            _GAVE_UP.add(os.getpid())  # it could not even start: this process records in-process
+        if rec is not None and (rec.pid != os.getpid() or not rec.alive()):
+            rec = None
+        if rec is None and start and os.getpid() not in _GAVE_UP:
+            if _RECORDER is None or _RECORDER.pid != os.getpid():
+                atexit.register(_stop)
+            try:
+                rec = _RECORDER = Recorder()
+            except OSError:  # no process to be had (a limit): in-process
+                _GAVE_UP.add(os.getpid())
+                return None
+        if rec is None or rec.busy:
+            return None
+        return rec if rec.poll_ready(READY_TIMEOUT if wait else 0.0) else None
+
+
+def remote_streamer(path: Path, *, wait: bool = False, **kwargs: Any) -> RemoteStreamer | None:
+    """A :class:`RemoteStreamer` for ``path`` on this process's helper (started if need be;
+    ``wait``: for it to be ready), or None if it is not ready or is recording another run
+    (the caller records in-process)."""
+    with _LOCK:
+        rec = recorder(wait=wait)
+        return None if rec is None else RemoteStreamer(rec, path, **kwargs)
+
+
+def _stop() -> None:
+    rec = _RECORDER
+    if rec is not None and rec.pid == os.getpid():
+        rec.stop()
+
+
+class RemoteStreamer:
+    """:class:`~ftcontrol.io.rerun_stream.RecordingStreamer`'s interface for a run the helper
+    records (file only: no live viewer). Arguments as the streamer's (``path`` made
+    absolute: the helper may not share the working folder later); the arm goes as the
+    pickled model and what rebuilds the same :class:`~ftcontrol.core.kinematics.ArmKinematics`.
+
+    Errors of the helper come back as they happen and are raised by the next :meth:`send`,
+    or by :meth:`wait`: a :class:`RecordingWriteError` for a file that cannot be written (or
+    a helper that died), a :class:`RecorderError` otherwise."""
+
+    chunk_wall = CHUNK_WALL
+
+    def __init__(self, rec: Recorder, path: Path, *, model: Any, kinematics: Any, **kwargs: Any) -> None:
+        self._rec, self.path, self.sent = rec, Path(os.path.abspath(path)), 0
+        self._finishing = False
+        self._error: BaseException | None = None
+        kin = kinematics
+        arm = (pickle.dumps(model), kin.site_name, kin.task, kin.scale, tuple(kin.joint_names))
+        rec.busy = True
+        self._send(("open", str(self.path), kwargs, arm))
+
+    def _send(self, msg: tuple[Any, ...]) -> None:
+        try:
+            self._rec.conn.send(msg)
+        except OSError:
+            raise self._died() from None
+
+    def _died(self) -> RecordingWriteError:
+        self._rec.busy = False
+        code = self._rec.proc.poll()
+        how = "ended" if code is None else f"ended with status {code}"
+        return RecordingWriteError(f"cannot write the recording {self.path}: its recording process {how}")
+
+    def _take(self, msg: tuple[Any, ...]) -> None:
+        """Keep the first error the helper reported."""
+        if msg[0] in ("error", "done") and msg[1] is not None and self._error is None:
+            kind, text = msg[1]
+            self._error = RecordingWriteError(text) if kind == "write" else RecorderError(text)
+
+    def _raise(self) -> None:
+        error, self._error = self._error, None
+        if error is not None:
+            raise error
+
+    def send(self, record: Any, start: int, stop: int, events: Any = (), *, flush: bool = True) -> None:
+        """Send rows ``[start, stop)`` of ``record`` and the failure events so far (raises
+        what the helper reported since the last call)."""
+        try:
+            while self._rec.conn.poll():
+                self._take(self._rec.conn.recv())
+        except (EOFError, OSError):
+            raise self._died() from None
+        self._raise()
+        if stop > start:
+            arrays = {name: np.asarray(getattr(record, name)[start:stop]) for name in _FIELDS}
+            self._send(("rows", start, stop, arrays, list(events), flush))
+            self.sent = stop
+
+    def finish(self, *, complete: bool, steps: int, wait: bool = True) -> None:
+        """The closing properties, the incomplete marker, the footer (as the streamer's);
+        with ``wait=False`` :meth:`wait` waits for them."""
+        self._send(("finish", complete, steps))
+        self._finishing = True
+        if wait:
+            self.wait()
+
+    def wait(self) -> None:
+        """Wait until the helper has completed the file (raise the first error it reported)."""
+        while self._finishing:
+            try:
+                msg = self._rec.conn.recv()
+            except (EOFError, OSError):
+                self._finishing = False
+                raise self._died() from None
+            self._take(msg)
+            if msg[0] == "done":
+                self._finishing = self._rec.busy = False
+        self._raise()
+
+    def close(self) -> None:
+        """Complete the file without closing properties (as the streamer's ``close``)."""
+        self.finish(complete=False, steps=self.sent)
+
+
+# ---------------------------------------------------------------------- the helper's side
+_ARMS: dict[Any, tuple[Any, Any]] = {}  # the helper's arms, by what rebuilds them
+
+
+def _arm(arm: tuple[Any, ...]) -> tuple[Any, Any]:
+    from ftcontrol.core.kinematics import ArmKinematics
+
+    if arm not in _ARMS:
+        if len(_ARMS) >= 8:
+            _ARMS.clear()
+        model = pickle.loads(arm[0])
+        _ARMS[arm] = (model, ArmKinematics(model, arm[1], arm[2], arm[3], arm[4]))
+    return _ARMS[arm]
+
+
+def _error(exc: BaseException) -> tuple[str, str]:
+    if isinstance(exc, RecordingWriteError):
+        return ("write", str(exc))
+    return ("other", "the recording process failed:\n" + "".join(traceback.format_exception(exc)).rstrip())
+
+
+class _Helper:
+    """The helper's state: the recording open (its streamer and its copy of the trace), and
+    the first error it raised (reported at once, and again with the ``done``)."""
+
+    def __init__(self, conn: Connection) -> None:
+        self.conn = conn
+        self.streamer: Any = None
+        self.trace: Any = None
+        self.error: tuple[str, str] | None = None
+
+    def handle(self, msg: tuple[Any, ...]) -> None:
+        kind = msg[0]
+        try:
+            if kind == "open":
+                self.streamer, self.error = None, None
+                try:
+                    self.open(*msg[1:])
+                except OSError as exc:  # the file cannot be made (its folder, a permission)
+                    raise RecordingWriteError(f"cannot write the recording {msg[1]}: {exc.strerror or exc}") from None
+            elif kind == "rows" and self.error is None:
+                self.rows(*msg[1:])
+            elif kind == "finish":
+                self.finish(*msg[1:])
+        except Exception as exc:
+            if self.error is None:
+                self.error = _error(exc)
+                self.conn.send(("error", self.error))
+
+    def open(self, path: str, kwargs: dict[str, Any], arm: tuple[Any, ...]) -> None:
+        from ftcontrol.io.rerun_stream import RecordingStreamer
+        from ftcontrol.sim.trace import RunTrace
+
+        model, kin = _arm(arm)
+        self.trace = RunTrace.allocate(tuple(kin.joint_names), max(int(kwargs.get("expected_steps", 0)), 0) + 1)
+        self.streamer = RecordingStreamer(Path(path), model=model, kinematics=kin, **kwargs)
+        self.streamer.defer_release = True
+
+    def rows(self, start: int, stop: int, arrays: dict[str, Any], events: list[Any], flush: bool) -> None:
+        tr = self.trace
+        if stop > tr.t.shape[0]:  # more steps than announced: grow
+            extra = stop - tr.t.shape[0]
+            for name in _FIELDS:
+                a = getattr(tr, name)
+                setattr(tr, name, np.concatenate([a, np.zeros((extra, *a.shape[1:]), dtype=a.dtype)]))
+        for name, values in arrays.items():
+            getattr(tr, name)[start:stop] = values
+        tr.size, tr.failures = stop, list(events)
+        self.streamer.send(tr, start, stop, events, flush=flush)
+
+    def finish(self, complete: bool, steps: int) -> None:
+        """Complete the file (closed even after an error) and answer ``done`` with the first error."""
+        streamer, self.streamer = self.streamer, None
+        try:
+            if streamer is not None:
+                streamer.finish(complete=complete, steps=steps)
+        except Exception as exc:
+            self.error = self.error or _error(exc)
+        if streamer is None and self.error is None:
+            self.error = ("write", "the recording was not opened")
+        self.conn.send(("done", self.error))
+        if streamer is not None:
+            streamer.release()  # what nothing waits for, once answered
+
+    def abort(self) -> None:
+        """The simulating process went away: complete its recording as incomplete."""
+        if self.streamer is not None:
+            try:
+                self.streamer.finish(complete=False, steps=self.trace.size)
+                self.streamer.release()
+            except Exception:  # nobody left to tell
+                pass
+
+
+_WARM_XML = '<mujoco><worldbody><body><joint name="j"/><geom size=".1"/><site name="ee"/></body></worldbody></mujoco>'
+
+
+def _warm_up() -> None:
+    """The imports and the compiled pose replay (from numba's cache), before saying it is ready."""
+    import mujoco
+
+    from ftcontrol.core.kinematics import ArmKinematics
+    from ftcontrol.io.rerun_arm import replay_kinematics
+
+    model = mujoco.MjModel.from_xml_string(_WARM_XML)
+    replay_kinematics(model, ArmKinematics(model, "ee", "position"), np.zeros((2, 1)))
+
+
+def _serve(conn: Connection) -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # only sent on purpose: a session of its own
+    import ftcontrol.io.rerun_stream  # noqa: F401
+
+    _warm_up()
+    conn.send(("ready",))
+    helper = _Helper(conn)
+    while True:
+        try:
+            msg = conn.recv()
+        except (EOFError, OSError):
+            break
+        helper.handle(msg)
+    helper.abort()
+
+
+if __name__ == "__main__":
+    _conn = Connection(int(sys.argv[1]))
+    try:
+        _serve(_conn)
+    finally:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(0)  # Rerun's exit handler would wait on a stream whose writer died

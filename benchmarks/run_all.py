@@ -20,7 +20,8 @@ single numbers vary, so run it more than once and compare):
   exponent ``b`` of ``t = a n^b``.
 * ``logging``: a default run's wall time with the Rerun recording on and off, recorded by
   the helper process (the default once it is ready; ``logging_overhead``) and in-process
-  (``recorder="thread"``, what a single ``ftcontrol run`` does; ``logging_overhead_in_process``).
+  (``recorder="thread"``, what a single ``ftcontrol run`` does; ``logging_overhead_in_process``),
+  and the whole ``ftcontrol run`` command with and without ``--no-log`` (``logging_overhead_cli``).
 * ``startup_s``: a fresh interpreter to the first control step of the default scenario.
 * ``campaign``: cells per second of the iiwa position campaign's cells (170: min-norm and
   relative-maximin, 7 joints, 12 failure times, plus the two failure-free cells) with 1 and 2
@@ -71,6 +72,8 @@ def run(quick: bool, ray: bool) -> dict[str, Any]:
     res["logging"] = suite_system.logging_overhead(3 if quick else 40)
     res["logging_overhead"] = res["logging"]["overhead"]
     res["logging_overhead_in_process"] = res["logging"]["in_process"]["overhead"]
+    res["logging_cli"] = suite_system.cli_logging_overhead(2 if quick else 10)
+    res["logging_overhead_cli"] = res["logging_cli"]["overhead"]
     times = "1" if quick else "12"
     res["campaign_start_method"] = suite_system.local_start_method()
     res["campaign"] = {"local": suite_system.campaign((1, 2), times)}
@@ -111,6 +114,9 @@ def table(res: dict[str, Any]) -> str:
     L.append(f"default run: logging on {lg['log_on_s']:.3f} s, off {lg['log_off_s']:.3f} s -> overhead {100 * lg['overhead']:.1f} % "
              f"(+{1e3 * (lg['log_on_s'] - lg['log_off_s']):.1f} ms; pairs' quartiles {100 * lg['overhead_q25']:.1f} - "
              f"{100 * lg['overhead_q75']:.1f} %; simulating thread's CPU {100 * lg['overhead_cpu']:.1f} %; recorded by the helper process)")
+    cl = res["logging_cli"]
+    L.append(f"  whole 'ftcontrol run' command: on {cl['log_on_s']:.3f} s, off {cl['log_off_s']:.3f} s -> overhead "
+             f"{100 * cl['overhead']:.1f} % (+{1e3 * (cl['log_on_s'] - cl['log_off_s']):.1f} ms)")
     ip = lg["in_process"]
     L.append(f"  recorded in-process: on {ip['log_on_s']:.3f} s, off {ip['log_off_s']:.3f} s -> overhead {100 * ip['overhead']:.1f} % "
              f"(+{1e3 * (ip['log_on_s'] - ip['log_off_s']):.1f} ms; pairs' quartiles {100 * ip['overhead_q25']:.1f} - "

@@ -78,6 +78,27 @@ def logging_overhead_here(repeats: int) -> dict[str, Any]:
     return out
 
 
+def cli_logging_overhead(repeats: int) -> dict[str, Any]:
+    """Wall time of the whole ``ftcontrol run`` command on the default scenario (a fresh
+    interpreter each time: start-up, the run, the files, exit) with and without
+    ``--no-log``, alternated ``repeats`` times: what logging adds to a single run, which
+    records in its own process (no helper would be ready in time)."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    on: list[float] = []
+    off: list[float] = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for k in range(repeats + 1):
+            pair = ((True, on), (False, off))
+            for log, acc in pair if k % 2 == 0 else pair[::-1]:
+                args = [sys.executable, "-m", "ftcontrol.cli", "run", "--out", str(Path(tmp) / f"{k}-{log}")]
+                t0 = time.perf_counter()
+                subprocess.run(args + ([] if log else ["--no-log"]), capture_output=True, env=env, check=True)
+                if k:  # the first pair warms the disk cache
+                    acc.append(time.perf_counter() - t0)
+    a, b = statistics.median(on), statistics.median(off)
+    return {"log_on_s": a, "log_off_s": b, "overhead": a / b - 1.0, "on_all_s": on, "off_all_s": off}
+
+
 _FIRST_STEP = """
 import sys, time
 from ftcontrol import cli  # what the ftcontrol script imports

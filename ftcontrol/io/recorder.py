@@ -44,7 +44,7 @@ from typing import Any
 
 import numpy as np
 
-from ftcontrol.io.rerun_flush import RecordingWriteError
+from ftcontrol.io.rerun_flush import FILE_FLUSH_TIMEOUT, FLUSH_POLL, RecordingWriteError
 
 __all__ = ["CHUNK_WALL", "READY_TIMEOUT", "Recorder", "RecorderError", "RemoteStreamer", "recorder", "remote_streamer"]
 
@@ -93,7 +93,12 @@ class Recorder:
                 if self.conn.poll(max(0.0, min(0.5, deadline - time.monotonic()))):
                     self.ready = self.conn.recv() == ("ready",)
                     continue
-            except (EOFError, OSError):
+            except (EOFError, OSError):  # it closed its end: it is ending
+                try:
+                    self.proc.wait(timeout=5.0)
+                except subprocess.TimeoutExpired:
+                    self.proc.kill()
+                    self.proc.wait()
                 return False
             if time.monotonic() >= deadline:
                 break
@@ -141,7 +146,11 @@ def recorder(*, start: bool = True, wait: bool = False) -> Recorder | None:
                 return None
         if rec is None or rec.busy:
             return None
-        return rec if rec.poll_ready(READY_TIMEOUT if wait else 0.0) else None
+        if rec.poll_ready(READY_TIMEOUT if wait else 0.0):
+            return rec
+        if not rec.ready and not rec.alive():
+            _GAVE_UP.add(os.getpid())  # it could not even start: this process records in-process
+        return None
 
 
 def remote_streamer(path: Path, *, wait: bool = False, **kwargs: Any) -> RemoteStreamer | None:
@@ -226,9 +235,18 @@ class RemoteStreamer:
             self.wait()
 
     def wait(self) -> None:
-        """Wait until the helper has completed the file (raise the first error it reported)."""
+        """Wait until the helper has completed the file (raise the first error it reported).
+        A helper silent for longer than its own writer's time-outs
+        (:data:`~ftcontrol.io.rerun_flush.FILE_FLUSH_TIMEOUT`, a minute more) is stuck: it is
+        killed, and that is the run's write error."""
+        silent = 0.0
         while self._finishing:
             try:
+                if not self._rec.conn.poll(FLUSH_POLL):
+                    silent += FLUSH_POLL
+                    if silent > FILE_FLUSH_TIMEOUT + 60.0:
+                        self._rec.proc.kill()
+                    continue
                 msg = self._rec.conn.recv()
             except (EOFError, OSError):
                 self._finishing = False
@@ -239,8 +257,11 @@ class RemoteStreamer:
         self._raise()
 
     def close(self) -> None:
-        """Complete the file without closing properties (as the streamer's ``close``)."""
-        self.finish(complete=False, steps=self.sent)
+        """Flush what was sent and close the file, without closing properties (as the
+        streamer's ``close``); waits for it."""
+        self._send(("close",))
+        self._finishing = True
+        self.wait()
 
 
 # ---------------------------------------------------------------------- the helper's side
@@ -286,7 +307,9 @@ class _Helper:
             elif kind == "rows" and self.error is None:
                 self.rows(*msg[1:])
             elif kind == "finish":
-                self.finish(*msg[1:])
+                self.end(lambda st: st.finish(complete=msg[1], steps=msg[2]))
+            elif kind == "close":
+                self.end(lambda st: st.close())
         except Exception as exc:
             if self.error is None:
                 self.error = _error(exc)
@@ -313,12 +336,13 @@ class _Helper:
         tr.size, tr.failures = stop, list(events)
         self.streamer.send(tr, start, stop, events, flush=flush)
 
-    def finish(self, complete: bool, steps: int) -> None:
-        """Complete the file (closed even after an error) and answer ``done`` with the first error."""
+    def end(self, close: Any) -> None:
+        """Complete the file with ``close(streamer)`` (closed even after an error) and answer
+        ``done`` with the first error."""
         streamer, self.streamer = self.streamer, None
         try:
             if streamer is not None:
-                streamer.finish(complete=complete, steps=steps)
+                close(streamer)
         except Exception as exc:
             self.error = self.error or _error(exc)
         if streamer is None and self.error is None:

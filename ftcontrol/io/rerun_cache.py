@@ -4,7 +4,8 @@ Some of a recording's content is the same for every run of a model: the arm's ge
 (meshes, primitives, textures). Logging it goes through the SDK's Python archetypes, and
 its Arrow arrays are views of numpy arrays whose release, once Rerun's writer thread has
 written them, takes the GIL. :func:`recorded_chunks` logs such content once into a
-throwaway recording file and reads it back with the SDK's reader: the chunks then live in
+throwaway recording file (in memory: :func:`scratch_file`) and reads it back with the SDK's
+reader: the chunks then live in
 memory Rerun owns, and :func:`rerun.send_chunks` sends them to each new recording in one
 call (they take that recording's identity). :func:`static_per_entity` folds what was
 logged for each entity into one static chunk: a recording's cost (to write, to index in
@@ -17,9 +18,11 @@ recording's styles go out in one :func:`rerun.send_chunks` call instead of one l
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
+import os
 import tempfile
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -32,7 +35,7 @@ from ftcontrol.memo import LRUCache
 
 _METADATA_KEYS = (("archetype", b"rerun:archetype"), ("component_type", b"rerun:component_type"))
 
-__all__ = ["ChunkCache", "array_digest", "recorded_chunks", "static_chunk", "static_per_entity"]
+__all__ = ["ChunkCache", "array_digest", "recorded_chunks", "scratch_file", "static_chunk", "static_per_entity"]
 
 
 def array_digest(parts: Iterable[Any]) -> bytes:
@@ -72,11 +75,26 @@ def static_per_entity(chunks: Iterable[Chunk]) -> tuple[Chunk, ...]:
     return tuple(out)
 
 
+@contextlib.contextmanager
+def scratch_file(name: str) -> Iterator[Path]:
+    """A path to write a throwaway ``.rrd`` to and read it back from: an anonymous file in
+    memory (``memfd_create``, Linux), so that nothing is written to any disk, let alone
+    outside the user's output folder; elsewhere a file in a temporary folder, removed."""
+    if hasattr(os, "memfd_create") and os.path.isdir("/proc/self/fd"):
+        fd = os.memfd_create(f"ftcontrol-{name}")
+        try:
+            yield Path(f"/proc/self/fd/{fd}")
+        finally:
+            os.close(fd)
+    else:  # pragma: no cover - not Linux
+        with tempfile.TemporaryDirectory(prefix="ftcontrol-") as tmp:
+            yield Path(tmp) / name
+
+
 def recorded_chunks(log: Callable[[rr.RecordingStream], None]) -> tuple[Chunk, ...]:
     """The chunks ``log(stream)`` writes to a recording (no ``log_tick``/``log_time``
-    timelines, recording properties left out), read back from a temporary file."""
-    with tempfile.TemporaryDirectory(prefix="ftcontrol-rrd-") as tmp:
-        path = Path(tmp) / "static.rrd"
+    timelines, recording properties left out), read back from a :func:`scratch_file`."""
+    with scratch_file("static.rrd") as path:
         stream = rr.RecordingStream("ftcontrol-static")
         stream.set_log_tick_enabled(False)
         stream.set_log_time_enabled(False)

@@ -7,7 +7,7 @@ points the camera at the whole run: that adds an ``EyeControls3D`` to the same b
 far more to build and to close the file with.
 
 The layout without a camera is the same for every run: it is built once per process (and
-orientation task or not), saved, and its chunks read back with the SDK's reader; each
+orientation task or not), saved (to a file in memory), and its chunks read back with the SDK's reader; each
 recording's blueprint is those chunks plus its camera. This goes through the SDK's
 blueprint stream (``rerun_bindings.new_blueprint`` and ``send_blueprint``, what
 ``rr.send_blueprint`` is built on); with an SDK without them every call sends a whole
@@ -16,14 +16,13 @@ blueprint with the public ``RecordingStream.send_blueprint``.
 
 from __future__ import annotations
 
-import tempfile
-from pathlib import Path
 from typing import Any
 
 import rerun as rr
 from rerun.chunk import Chunk, RrdReader
 
 from ftcontrol.io.blueprint import Framing, eye_controls, make_blueprint, spatial3d_view
+from ftcontrol.io.rerun_cache import scratch_file
 
 __all__ = ["BlueprintSender", "layout_chunks"]
 
@@ -39,8 +38,7 @@ def layout_chunks(application_id: str, has_orientation: bool) -> tuple[tuple[Chu
         blueprint = make_blueprint(has_orientation=has_orientation)
         view = spatial3d_view(blueprint)
         assert view is not None
-        with tempfile.TemporaryDirectory(prefix="ftcontrol-rbl-") as tmp:
-            path = Path(tmp) / "layout.rbl"
+        with scratch_file("layout.rbl") as path:  # in memory: nothing written to disk
             blueprint.save(application_id, str(path))
             reader = RrdReader(path)
             chunks = tuple(reader.stream(store=reader.blueprints()[0]))

@@ -274,3 +274,58 @@ def test_a_helper_that_cannot_start_is_not_started_again(tmp_path: Path, monkeyp
     res = run_scenario(sc, out_dir=tmp_path / "out", recorder="process")  # recorded in-process
     assert helper._RECORDER is made, "no second helper"
     assert read_series(res.rrd_path, "measures/w")[0].size == res.summary["control_steps"]
+
+
+def test_close_ends_the_file_without_closing_properties(tmp_path: Path) -> None:
+    """:meth:`RemoteStreamer.close` is the streamer's ``close``: what was sent, flushed, the
+    file closed; no closing properties, no incomplete marker."""
+    sc = load_scenario(write_planar3r_scenario(tmp_path, duration=0.5))
+    res = run_scenario(sc, out_dir=None, log=False)
+    rec = helper.recorder(wait=True)
+    assert rec is not None
+    sim = res.simulation
+    path = tmp_path / "closed.rrd"
+    stream = helper.RemoteStreamer(rec, path, model=sim.model, kinematics=sim.kinematics, model_path=sc.model_path,
+                                   recording_name="closed", expected_steps=res.record.size)
+    stream.send(res.record, 0, 30)
+    stream.close()
+    assert read_series(path, "measures/w")[0].size == 30
+    assert INCOMPLETE_MESSAGE not in read_text_log(path)
+    assert helper.recorder() is rec, "free for the next run"
+
+
+_ONLY_OUT = """
+import os, sys, tempfile
+from pathlib import Path
+made = []
+real = tempfile.mkdtemp
+def mkdtemp(*a, **k):
+    path = real(*a, **k)
+    made.append(os.path.abspath(path))
+    return path
+tempfile.mkdtemp = mkdtemp  # every temporary folder this process makes
+from ftcontrol.experiments.runner import run_scenario
+from ftcontrol.sim.scenario import load_scenario
+sc = load_scenario(sys.argv[1])
+run_scenario(sc, out_dir=Path(sys.argv[2]) / "thread", recorder="thread")  # cold caches: geometry, blueprint
+run_scenario(sc, out_dir=Path(sys.argv[2]) / "process", recorder="process")  # and the helper's
+print("MADE", *made)
+"""
+
+
+def test_recordings_write_nothing_outside_the_output_folder(tmp_path: Path) -> None:
+    """A fresh process's first recordings build the arm's geometry and the blueprint's layout
+    through throwaway files: in memory (Linux), neither a temporary folder nor anything in
+    the system's temporary folder (``TMPDIR``, which the helper process inherits)."""
+    sc = write_planar3r_scenario(tmp_path, duration=0.5)
+    system_tmp, out = tmp_path / "system-tmp", tmp_path / "out"
+    system_tmp.mkdir()
+    proc = subprocess.run([sys.executable, "-c", _ONLY_OUT, str(sc), str(out)], capture_output=True, text=True,
+                          env={**os.environ, "PYTHONPATH": str(ROOT), "TMPDIR": str(system_tmp)}, timeout=180)
+    assert proc.returncode == 0, proc.stderr
+    made = next(ln for ln in proc.stdout.splitlines() if ln.startswith("MADE")).split()[1:]
+    assert made == [], made  # the geometry and the layout go through files in memory
+    assert list(system_tmp.iterdir()) == []
+    for run in ("thread", "process"):
+        assert sorted(p.name for p in (out / run).iterdir()) == ["run.rrd", "summary.json"]
+        assert read_series(out / run / "run.rrd", "measures/w")[0].size > 0

@@ -45,6 +45,7 @@ from typing import Any
 import numpy as np
 
 from ftcontrol.io.rerun_flush import FILE_FLUSH_TIMEOUT, FLUSH_POLL, RecordingWriteError
+from ftcontrol.sim.trace import RunTrace
 
 __all__ = ["CHUNK_WALL", "READY_TIMEOUT", "Recorder", "RecorderError", "RemoteStreamer", "recorder", "remote_streamer"]
 
@@ -55,8 +56,7 @@ period for a run it records: a killed process loses at most this much of the rec
 READY_TIMEOUT = 60.0
 """Seconds :func:`recorder` waits for a helper to start when asked to wait."""
 
-_FIELDS = ("t", "q", "qdot_cmd", "ee_pos", "ee_quat", "target_pos", "target_quat", "pos_err", "ori_err", "r", "w",
-           "w_reduced", "min_r", "working", "locked", "slack", "at_limit")
+_FIELDS = RunTrace.ARRAYS
 """Every per-step array of a :class:`~ftcontrol.sim.trace.RunTrace` (all are sent)."""
 
 
@@ -132,8 +132,8 @@ def recorder(*, start: bool = True, wait: bool = False) -> Recorder | None:
         return None
     with _LOCK:
         rec = _RECORDER
-        if rec is not None and rec.pid == os.getpid() and not rec.alive() and not rec.ready:
-            _GAVE_UP.add(os.getpid())  # it could not even start: this process records in-process
+        if rec is not None:
+            _give_up_if_dead(rec)
         if rec is not None and (rec.pid != os.getpid() or not rec.alive()):
             rec = None
         if rec is None and start and os.getpid() not in _GAVE_UP:
@@ -148,9 +148,15 @@ def recorder(*, start: bool = True, wait: bool = False) -> Recorder | None:
             return None
         if rec.poll_ready(READY_TIMEOUT if wait else 0.0):
             return rec
-        if not rec.ready and not rec.alive():
-            _GAVE_UP.add(os.getpid())  # it could not even start: this process records in-process
+        _give_up_if_dead(rec)
         return None
+
+
+def _give_up_if_dead(rec: Recorder) -> None:
+    """A helper of this process that died before it was ready: none is started again here
+    (it could not even start: this process records in-process)."""
+    if rec.pid == os.getpid() and not rec.ready and not rec.alive():
+        _GAVE_UP.add(os.getpid())
 
 
 def remote_streamer(path: Path, *, wait: bool = False, **kwargs: Any) -> RemoteStreamer | None:
@@ -317,7 +323,6 @@ class _Helper:
 
     def open(self, path: str, kwargs: dict[str, Any], arm: tuple[Any, ...]) -> None:
         from ftcontrol.io.rerun_stream import RecordingStreamer
-        from ftcontrol.sim.trace import RunTrace
 
         model, kin = _arm(arm)
         self.trace = RunTrace.allocate(tuple(kin.joint_names), max(int(kwargs.get("expected_steps", 0)), 0) + 1)
@@ -326,11 +331,10 @@ class _Helper:
 
     def rows(self, start: int, stop: int, arrays: dict[str, Any], events: list[Any], flush: bool) -> None:
         tr = self.trace
-        if stop > tr.t.shape[0]:  # more steps than announced: grow
-            extra = stop - tr.t.shape[0]
+        if stop > tr.t.shape[0]:  # more steps than announced: grow (filled as allocated)
+            more = RunTrace.allocate(tr.joint_names, stop - tr.t.shape[0])
             for name in _FIELDS:
-                a = getattr(tr, name)
-                setattr(tr, name, np.concatenate([a, np.zeros((extra, *a.shape[1:]), dtype=a.dtype)]))
+                setattr(tr, name, np.concatenate([getattr(tr, name), getattr(more, name)]))
         for name, values in arrays.items():
             getattr(tr, name)[start:stop] = values
         tr.size, tr.failures = stop, list(events)

@@ -9,6 +9,7 @@ time; quaternions are MuJoCo order ``(w, x, y, z)``.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -97,6 +98,11 @@ class RunTrace:
     failures: list[FailureEvent] = field(default_factory=list)
     size: int = 0
 
+    ARRAYS: ClassVar[tuple[str, ...]] = (
+        "t", "q", "qdot_cmd", "ee_pos", "ee_quat", "target_pos", "target_quat", "pos_err", "ori_err", "r", "w",
+        "w_reduced", "min_r", "working", "locked", "slack", "at_limit")
+    """The per-step arrays, in field order (one row per control step each)."""
+
     @classmethod
     def allocate(cls, joint_names: tuple[str, ...], capacity: int) -> RunTrace:
         """Preallocate arrays for ``capacity`` control steps (NaN / False filled)."""
@@ -121,11 +127,5 @@ class RunTrace:
     def trim(self) -> RunTrace:
         """A copy holding only the first :attr:`size` rows."""
         k = self.size
-        arrays = {
-            name: getattr(self, name)[:k].copy()
-            for name in (
-                "t q qdot_cmd ee_pos ee_quat target_pos target_quat pos_err ori_err r w w_reduced "
-                "min_r working locked slack at_limit"
-            ).split()
-        }
+        arrays = {name: getattr(self, name)[:k].copy() for name in self.ARRAYS}
         return RunTrace(self.joint_names, failures=list(self.failures), size=k, **arrays)

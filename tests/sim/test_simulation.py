@@ -321,3 +321,17 @@ def test_build_simulation_validates_without_writing(tmp_path: Path) -> None:
     sim = build_simulation(load_scenario(SCENARIOS / "planar3r_line.toml"))
     assert sim.substeps >= 1 and sim.control_dt == pytest.approx(0.01)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_trace_arrays_name_every_array_field() -> None:
+    """``RunTrace.ARRAYS`` (what ``trim`` copies and the recording helper is sent) lists every
+    per-step array field of the dataclass, in order: a new series cannot be forgotten."""
+    import dataclasses
+
+    from ftcontrol.sim.trace import RunTrace
+
+    tr = RunTrace.allocate(("a", "b"), 3)
+    arrays = tuple(f.name for f in dataclasses.fields(RunTrace) if isinstance(getattr(tr, f.name), np.ndarray))
+    assert RunTrace.ARRAYS == arrays
+    tr.size = 2
+    assert all(getattr(tr.trim(), name).shape[0] == 2 for name in arrays)

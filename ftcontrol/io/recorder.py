@@ -44,7 +44,7 @@ from typing import Any
 
 import numpy as np
 
-from ftcontrol.io.rerun_flush import FILE_FLUSH_TIMEOUT, FLUSH_POLL, RecordingWriteError
+from ftcontrol.io.rerun_flush import FILE_FLUSH_TIMEOUT, FLUSH_POLL, RecordingWriteError, release_recordings
 from ftcontrol.sim.trace import RunTrace
 
 __all__ = ["CHUNK_WALL", "READY_TIMEOUT", "Recorder", "RecorderError", "RemoteStreamer", "recorder", "remote_streamer"]
@@ -352,8 +352,12 @@ class _Helper:
         if streamer is None and self.error is None:
             self.error = ("write", "the recording was not opened")
         self.conn.send(("done", self.error))
-        if streamer is not None:
-            streamer.release()  # what nothing waits for, once answered
+        if streamer is not None:  # what nothing waits for, once answered
+            streamer.release()  # the blueprint stream, the streams of earlier runs
+            failed = streamer.failed
+            del streamer
+            if not failed:
+                release_recordings()  # and this run's, nothing refers to it now: an idle helper holds no stream
 
     def abort(self) -> None:
         """The simulating process went away: complete its recording as incomplete."""

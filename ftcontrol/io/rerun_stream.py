@@ -413,11 +413,16 @@ class RecordingStreamer:
             if not self.defer_release:
                 self.release()
 
+    @property
+    def failed(self) -> bool:
+        """Whether writing the file failed (its stream is then left open, never released)."""
+        return self._sink.failed is not None
+
     def release(self) -> None:
         """Drop the blueprint stream and free the streams of earlier runs (after the file is
         complete: what nothing waits for)."""
         self._view.close()
-        if self._sink.failed is None:
+        if not self.failed:
             release_recordings()
 
     def _close_file(self) -> None:

@@ -9,6 +9,7 @@ import os
 import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -115,18 +116,32 @@ def test_the_helper_streams_the_run_in_chunks(iiwa_runs) -> None:
     np.testing.assert_array_equal(w, remote.record.w)
 
 
+def _settled_threads(tasks: Path, limit: float = 10.0) -> int:
+    """The helper's thread count once its last run's streams have ended: it releases them
+    after answering, and their threads end a moment later (the count unchanged for 0.5 s; at
+    most ``limit`` seconds of waiting). 0 without ``/proc``."""
+    if not tasks.is_dir():
+        return 0
+    last, same, deadline = -1, 0, time.monotonic() + limit
+    while same < 10 and time.monotonic() < deadline:
+        now = len(list(tasks.iterdir()))
+        same, last = (same + 1, now) if now == last else (0, now)
+        time.sleep(0.05)
+    return last
+
+
 def test_the_helper_is_started_once_and_reused(tmp_path: Path) -> None:
     first = helper.recorder(wait=True)
     assert first is not None and first.alive()
     sc = load_scenario(write_planar3r_scenario(tmp_path, duration=0.5))
     run_scenario(sc, out_dir=tmp_path / "warm", recorder="process")
     tasks = Path(f"/proc/{first.proc.pid}/task")
-    threads = len(list(tasks.iterdir())) if tasks.is_dir() else 0
+    threads = _settled_threads(tasks)
     for k in range(4):
         run_scenario(sc, out_dir=tmp_path / f"r{k}", recorder="process")
     assert helper.recorder() is first
     if tasks.is_dir():  # its recordings' streams are released too (Linux: threads in /proc)
-        assert len(list(tasks.iterdir())) <= threads
+        assert _settled_threads(tasks) <= threads
     assert os.getsid(first.proc.pid) != os.getsid(0), "a session of its own: a Ctrl-C does not reach it"
 
 

@@ -153,7 +153,8 @@ def run_scenario(
     try:
         if pending() is not None:
             raise Interrupted(pending() or int(signal.SIGINT))
-        rec = _simulate(sim, progress, on_chunk, chunk_time, chunk_wall)
+        chunks = dict(chunk_time=chunk_time, chunk_wall=chunk_wall, chunk_tail=getattr(streamer, "chunk_tail", None))
+        rec = _simulate(sim, progress, on_chunk, chunks)
     except KeyboardInterrupt:  # before or around the simulation's own loop
         sim.record = getattr(sim, "record", None) or sim_empty_trace(sim)
         sim.complete = False
@@ -189,10 +190,11 @@ def sim_empty_trace(sim: Simulation) -> RunTrace:
     return RunTrace.allocate(sim.kinematics.joint_names, 0)
 
 
-def _simulate(sim: Simulation, progress: bool, on_chunk: Any, chunk_time: float | None, chunk_wall: float | None) -> RunTrace:
+def _simulate(sim: Simulation, progress: bool, on_chunk: Any, chunks: dict[str, float | None]) -> RunTrace:
     """Run the simulation with stop signals held and checked between control steps, so that
     a signal never interrupts MuJoCo, numba or a write half-way (it stops the run within one
-    control step)."""
+    control step); ``chunks``: the streaming's ``chunk_*`` arguments of
+    :meth:`~ftcontrol.sim.simulation.Simulation.run`."""
     end = sim.scenario.end_time
 
     def check(t: float, bar_update: Any = None) -> None:
@@ -202,7 +204,7 @@ def _simulate(sim: Simulation, progress: bool, on_chunk: Any, chunk_time: float 
 
     with deferred(raise_at_end=False):
         if not progress:
-            return sim.run(progress=check, on_chunk=on_chunk, chunk_time=chunk_time, chunk_wall=chunk_wall)
+            return sim.run(progress=check, on_chunk=on_chunk, **chunks)  # type: ignore[arg-type]
         from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
         with Progress(
@@ -211,7 +213,7 @@ def _simulate(sim: Simulation, progress: bool, on_chunk: Any, chunk_time: float 
         ) as bar:
             tid = bar.add_task(f"{sim.scenario.display_name} [{sim.controller.config.strategy}]", total=end)
             return sim.run(progress=lambda t: check(t, lambda x: bar.update(tid, completed=min(x, end))),
-                           on_chunk=on_chunk, chunk_time=chunk_time, chunk_wall=chunk_wall)
+                           on_chunk=on_chunk, **chunks)  # type: ignore[arg-type]
 
 
 def _open_streamer(

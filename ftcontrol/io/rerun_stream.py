@@ -38,7 +38,7 @@ from numpy.typing import NDArray
 
 from ftcontrol.core.kinematics import ArmKinematics
 from ftcontrol.io import rerun_columns as cols
-from ftcontrol.io.blueprint import TIMELINE, frame_points, send_failure_marks
+from ftcontrol.io.blueprint import TIMELINE, ViewSphere, frame_sphere, send_failure_marks, view_sphere
 from ftcontrol.io.rerun_cache import static_chunk
 from ftcontrol.io.rerun_events import detection_text, failure_text
 from ftcontrol.io.rerun_flush import FILE_FLUSH_TIMEOUT, RecordingSink, RecordingWriteError, release_recordings
@@ -161,6 +161,8 @@ class RecordingStreamer:
         self._replay = PoseReplay(model, kinematics.qpos_ids)
         self._bodies: list[str] = []
         self._frame_pts: list[FloatArray] = []  # what the 3D camera must show (arm over the run, path)
+        self._framed: ViewSphere | None = None  # what the camera sent frames
+        self._view_sent = False
         self._record: RunTrace | None = None  # the trace sent (its rows [0, sent)), for the marks' spans
         self._failures: dict[str, tuple[float, float]] = {}  # joint -> (failure, detection) time
         self._view = BlueprintSender(self.rec, APPLICATION_ID, has_orientation=self.has_ori)
@@ -209,10 +211,17 @@ class RecordingStreamer:
         self._frame_pts.append(pts)
 
     def _send_view(self) -> None:
-        """The blueprint (the first time), its 3D camera framed on the arm and path seen so far
+        """The blueprint (the first time), its 3D camera framed on the arm and path seen so far;
+        after that a new camera only once that one no longer frames them
+        (:meth:`~ftcontrol.io.blueprint.ViewSphere.still_frames`: every point still in view, the
+        arm not much smaller), which the first chunk's camera mostly does for the whole run
         (sent on the recording thread: building it waits for the blueprint's own stream)."""
         pts = np.concatenate(self._frame_pts, axis=0) if self._frame_pts else np.empty((0, 3))
-        framing = frame_points(pts)
+        sphere = view_sphere(pts)
+        if self._view_sent and (sphere is None or self._framed is not None and self._framed.still_frames(sphere)):
+            return
+        self._view_sent, self._framed = True, sphere
+        framing = frame_sphere(sphere)
         self._io.submit(lambda: self._view.reframe(framing))
 
     def _send_marks(self) -> None:
@@ -261,8 +270,7 @@ class RecordingStreamer:
         index = cols.TimeIndex(TIMELINE, tc)  # shared by every entity with a row per step
         self._frame_pts.append(framing_points(self.model, self.kin, replay, _f64(record.ee_pos[start:stop]), samples=8,
                                               body_ids=self._arm_ids))
-        if first:
-            self._send_view()
+        self._send_view()
         if self.geometry:
             self._send_bodies(replay, tc, index)
         self._send_points(record, start, stop, tc, index)

@@ -153,8 +153,7 @@ def run_scenario(
     try:
         if pending() is not None:
             raise Interrupted(pending() or int(signal.SIGINT))
-        chunks = dict(chunk_time=chunk_time, chunk_wall=chunk_wall, chunk_tail=getattr(streamer, "chunk_tail", None))
-        rec = _simulate(sim, progress, on_chunk, chunks)
+        rec = _simulate(sim, progress, on_chunk, chunk_time, chunk_wall)
     except KeyboardInterrupt:  # before or around the simulation's own loop
         sim.record = getattr(sim, "record", None) or sim_empty_trace(sim)
         sim.complete = False
@@ -190,11 +189,10 @@ def sim_empty_trace(sim: Simulation) -> RunTrace:
     return RunTrace.allocate(sim.kinematics.joint_names, 0)
 
 
-def _simulate(sim: Simulation, progress: bool, on_chunk: Any, chunks: dict[str, float | None]) -> RunTrace:
+def _simulate(sim: Simulation, progress: bool, on_chunk: Any, chunk_time: float | None, chunk_wall: float | None) -> RunTrace:
     """Run the simulation with stop signals held and checked between control steps, so that
     a signal never interrupts MuJoCo, numba or a write half-way (it stops the run within one
-    control step); ``chunks``: the streaming's ``chunk_*`` arguments of
-    :meth:`~ftcontrol.sim.simulation.Simulation.run`."""
+    control step)."""
     end = sim.scenario.end_time
 
     def check(t: float, bar_update: Any = None) -> None:
@@ -204,7 +202,7 @@ def _simulate(sim: Simulation, progress: bool, on_chunk: Any, chunks: dict[str, 
 
     with deferred(raise_at_end=False):
         if not progress:
-            return sim.run(progress=check, on_chunk=on_chunk, **chunks)  # type: ignore[arg-type]
+            return sim.run(progress=check, on_chunk=on_chunk, chunk_time=chunk_time, chunk_wall=chunk_wall)
         from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
         with Progress(
@@ -213,7 +211,7 @@ def _simulate(sim: Simulation, progress: bool, on_chunk: Any, chunks: dict[str, 
         ) as bar:
             tid = bar.add_task(f"{sim.scenario.display_name} [{sim.controller.config.strategy}]", total=end)
             return sim.run(progress=lambda t: check(t, lambda x: bar.update(tid, completed=min(x, end))),
-                           on_chunk=on_chunk, **chunks)  # type: ignore[arg-type]
+                           on_chunk=on_chunk, chunk_time=chunk_time, chunk_wall=chunk_wall)
 
 
 def _open_streamer(

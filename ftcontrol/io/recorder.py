@@ -29,7 +29,6 @@ recording, and the next run starts another.
 from __future__ import annotations
 
 import atexit
-import gc
 import os
 import pickle
 import signal
@@ -48,17 +47,11 @@ import numpy as np
 from ftcontrol.io.rerun_flush import FILE_FLUSH_TIMEOUT, FLUSH_POLL, RecordingWriteError, release_recordings
 from ftcontrol.sim.trace import RunTrace
 
-__all__ = ["CHUNK_TAIL", "CHUNK_WALL", "READY_TIMEOUT", "Recorder", "RecorderError", "RemoteStreamer", "recorder", "remote_streamer"]
+__all__ = ["CHUNK_WALL", "READY_TIMEOUT", "Recorder", "RecorderError", "RemoteStreamer", "recorder", "remote_streamer"]
 
 CHUNK_WALL = 0.05
 """Wall-clock seconds between two sends of rows to the helper (the runner's default chunk
 period for a run it records: a killed process loses at most this much of the recording)."""
-
-CHUNK_TAIL = 0.008
-"""Wall-clock seconds of the run left when one more chunk is sent (the ``chunk_tail`` of
-:meth:`~ftcontrol.sim.simulation.Simulation.run`): the helper has sent the rows before it by
-the time the run ends, and only these few are left to it after the run (what a chunk costs
-it grows with its rows)."""
 
 READY_TIMEOUT = 60.0
 """Seconds :func:`recorder` waits for a helper to start when asked to wait."""
@@ -192,7 +185,6 @@ class RemoteStreamer:
     a helper that died), a :class:`RecorderError` otherwise."""
 
     chunk_wall = CHUNK_WALL
-    chunk_tail = CHUNK_TAIL
 
     def __init__(self, rec: Recorder, path: Path, *, model: Any, kinematics: Any, **kwargs: Any) -> None:
         self._rec, self.path, self.sent = rec, Path(os.path.abspath(path)), 0
@@ -366,7 +358,6 @@ class _Helper:
             del streamer
             if not failed:
                 release_recordings()  # and this run's, nothing refers to it now: an idle helper holds no stream
-        gc.collect()  # the recording's cycles, while nothing waits
 
     def abort(self) -> None:
         """The simulating process went away: complete its recording as incomplete."""
@@ -397,8 +388,6 @@ def _serve(conn: Connection) -> None:
     import ftcontrol.io.rerun_stream  # noqa: F401
 
     _warm_up()
-    gc.collect()
-    gc.freeze()  # what the imports made stays out of every later collection (each one shorter)
     conn.send(("ready",))
     helper = _Helper(conn)
     while True:

@@ -163,6 +163,7 @@ class RecordingStreamer:
         self._frame_pts: list[FloatArray] = []  # what the 3D camera must show (arm over the run, path)
         self._framed: ViewSphere | None = None  # what the camera sent frames
         self._view_sent = False
+        self._view_checked = 0  # how many of _frame_pts the last look at the camera saw
         self._record: RunTrace | None = None  # the trace sent (its rows [0, sent)), for the marks' spans
         self._failures: dict[str, tuple[float, float]] = {}  # joint -> (failure, detection) time
         self._view = BlueprintSender(self.rec, APPLICATION_ID, has_orientation=self.has_ori)
@@ -216,6 +217,9 @@ class RecordingStreamer:
         (:meth:`~ftcontrol.io.blueprint.ViewSphere.still_frames`: every point still in view, the
         arm not much smaller), which the first chunk's camera mostly does for the whole run
         (sent on the recording thread: building it waits for the blueprint's own stream)."""
+        if self._view_sent and len(self._frame_pts) == self._view_checked:
+            return  # no new points since the last look (the closing part after the last chunk)
+        self._view_checked = len(self._frame_pts)
         pts = np.concatenate(self._frame_pts, axis=0) if self._frame_pts else np.empty((0, 3))
         sphere = view_sphere(pts)
         if self._view_sent and (sphere is None or self._framed is not None and self._framed.still_frames(sphere)):

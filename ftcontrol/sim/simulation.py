@@ -158,7 +158,6 @@ class Simulation:
         on_chunk: ChunkCallback | None = None,
         chunk_time: float | None = 1.0,
         chunk_wall: float | None = None,
-        chunk_tail: float | None = None,
     ) -> RunTrace:
         """Simulate until ``duration + settle``; a ``KeyboardInterrupt`` stops the run early
         and leaves :attr:`complete` False with the steps done so far in :attr:`record`.
@@ -173,16 +172,11 @@ class Simulation:
                 ``stop``) are the caller's to send.
             chunk_time: simulated seconds per chunk, or None.
             chunk_wall: wall-clock seconds per chunk, or None.
-            chunk_tail: one more chunk is due once the steps left would take about this
-                many wall-clock seconds at the run's pace so far (None: none), so that the
-                rows left to the caller after the run are about that many seconds' worth
-                (a recorder working beside the run then has little left at its end).
         """
         n = self.kinematics.n
         n_ctrl = self.control_steps
         chunk = n_ctrl + 1 if chunk_time is None else max(1, int(round(chunk_time / self.control_dt)))
         wall = math.inf if chunk_wall is None else chunk_wall
-        tail = -1.0 if chunk_tail is None else chunk_tail  # (-1: never due)
         clock = time.perf_counter
         sent = 0
         rec = RunTrace.allocate(self.kinematics.joint_names, n_ctrl)
@@ -208,12 +202,7 @@ class Simulation:
                 self._physics_steps(st, qdot)
                 if progress is not None:
                     progress(float(self.data.time))
-                if on_chunk is None or k + 1 >= n_ctrl:
-                    continue
-                now = clock()
-                if tail >= 0.0 and (n_ctrl - k - 1) * (now - t0) <= tail * (k + 1):  # the tail's chunk is due
-                    tail, last = -1.0, -math.inf
-                if k + 1 - sent >= chunk or now - last >= wall:
+                if on_chunk is not None and k + 1 < n_ctrl and (k + 1 - sent >= chunk or clock() - last >= wall):
                     self._derive_rows(rec, sent, k + 1)
                     on_chunk(rec, sent, k + 1, sorted(st.events.values(), key=lambda e: e.time))
                     sent = k + 1

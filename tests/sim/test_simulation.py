@@ -337,6 +337,7 @@ def test_trace_arrays_name_every_array_field() -> None:
     assert all(getattr(tr.trim(), name).shape[0] == 2 for name in arrays)
 
 
+
 class _Clock:
     """A wall clock that advances ``step`` seconds at every reading."""
 
@@ -348,12 +349,11 @@ class _Clock:
         return self.now
 
 
-@pytest.mark.parametrize("tail", [None, 0.01, 0.04])
-def test_chunks_are_due_by_wall_time_and_tail(monkeypatch: pytest.MonkeyPatch, tail: float | None) -> None:
-    """``on_chunk`` gets consecutive rows after ``chunk_wall`` seconds of wall time (the clock
-    here advances 1 ms per reading, so every step takes about the same time), plus one chunk
-    once the steps left would take ``chunk_tail`` seconds at the run's pace: the rows left to
-    the caller are then that many seconds' worth."""
+@pytest.mark.parametrize("wall", [0.02, 0.05])
+def test_chunks_are_due_by_wall_time(monkeypatch: pytest.MonkeyPatch, wall: float) -> None:
+    """``on_chunk`` gets consecutive, non-empty rows every ``chunk_wall`` seconds of wall time
+    (the clock here advances 1 ms per reading, so every step takes about the same time); the
+    rows after the last call, at most a chunk's worth, are left to the caller."""
     import ftcontrol.sim.simulation as simulation
 
     sim = build_simulation(scenario("planar3r_hold.toml", path={"duration": 1.5}))
@@ -361,14 +361,9 @@ def test_chunks_are_due_by_wall_time_and_tail(monkeypatch: pytest.MonkeyPatch, t
     clock = _Clock(0.001)
     monkeypatch.setattr(simulation.time, "perf_counter", clock)
     calls: list[tuple[int, int]] = []
-    rec = sim.run(on_chunk=lambda r, a, b, ev: calls.append((a, b)), chunk_time=None, chunk_wall=0.05, chunk_tail=tail)
+    rec = sim.run(on_chunk=lambda r, a, b, ev: calls.append((a, b)), chunk_time=None, chunk_wall=wall)
     pace = clock.now / n  # wall seconds per step
     assert rec.size == n and len(calls) >= 2 and calls[0][0] == 0
     assert all(b == a2 for (_, b), (a2, _) in zip(calls, calls[1:])) and all(b > a for a, b in calls)
-    wall_rows = [b - a for a, b in calls]
-    left = n - calls[-1][1]
-    if tail is None:
-        assert all(abs(r - 0.05 / pace) <= 2 for r in wall_rows) and left <= 0.05 / pace + 2
-    else:
-        assert abs(left - tail / pace) <= 2, (left, tail / pace)
-        assert all(abs(r - 0.05 / pace) <= 2 for r in wall_rows[:-1])  # the others as without a tail
+    assert all(abs((b - a) - wall / pace) <= 2 for a, b in calls)
+    assert 0 <= n - calls[-1][1] <= wall / pace + 2

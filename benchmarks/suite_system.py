@@ -39,7 +39,8 @@ def _overhead(sc: Any, tmp: Path, repeats: int, recorder: str) -> dict[str, Any]
     (ca, pa), (cb, pb) = ([statistics.median(x[i] for x in cpu[log]) for i in (0, 1)] for log in (True, False))
     pairs = sorted(x / y - 1.0 for x, y in zip(on, off))
     q25, q75 = pairs[len(pairs) // 4], pairs[(3 * len(pairs)) // 4 if len(pairs) > 1 else 0]
-    return {"log_on_s": a, "log_off_s": b, "overhead": a / b - 1.0, "overhead_q25": q25, "overhead_q75": q75,
+    return {"log_on_s": a, "log_off_s": b, "overhead": a / b - 1.0, "overhead_paired": statistics.median(pairs),
+            "overhead_q25": q25, "overhead_q75": q75,
             "on_all_s": on, "off_all_s": off,
             "log_on_cpu_s": ca, "log_off_cpu_s": cb, "overhead_cpu": ca / cb - 1.0,
             "overhead_process_cpu": pa / pb - 1.0}
@@ -59,7 +60,9 @@ def logging_overhead(repeats: int) -> dict[str, Any]:
 def logging_overhead_here(repeats: int) -> dict[str, Any]:
     """``run_scenario`` on the default scenario with ``log=True`` and ``log=False`` (both with
     an output folder, so both write ``summary.json``), alternated ``repeats`` times in this
-    process; ``overhead`` = median(on) / median(off) - 1 (wall time), with the default
+    process; ``overhead`` = median(on) / median(off) - 1 (wall time; ``overhead_paired``: the
+    median over the pairs of on / off - 1, each logged run against the unlogged one beside
+    it, which the machine's slow and fast phases move less), with the default
     ``recorder="auto"``: the recording made by the helper process
     (:mod:`ftcontrol.io.recorder`), started and warmed first, as in any process once its
     first runs are done. The same of the calling thread's CPU time (``overhead_cpu``: what

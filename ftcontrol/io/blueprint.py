@@ -22,6 +22,7 @@ import rerun.blueprint as rrb
 from numpy.typing import NDArray
 
 from ftcontrol.io.rerun_columns import TimeIndex, many_scalars, sender, static_batches, static_logger
+from ftcontrol.io.rerun_trace import TRACE_ENTITY, trace_time_range
 
 __all__ = ["MARK_ENTITY_PATHS", "PLOTS", "TIMELINE", "Framing", "ViewSphere", "eye_controls", "frame_points", "frame_sphere",
            "make_blueprint", "send_failure_marks", "spatial3d_view", "view_sphere"]
@@ -155,7 +156,8 @@ def make_blueprint(*, has_orientation: bool = True, framing: Framing | None = No
     )
     return rrb.Blueprint(
         rrb.Horizontal(
-            rrb.Spatial3DView(origin="/world", name="arm", eye_controls=eye_controls(framing)),
+            rrb.Spatial3DView(origin="/world", name="arm", eye_controls=eye_controls(framing),
+                              overrides={f"/{TRACE_ENTITY}": trace_time_range(TIMELINE)}),  # type: ignore[dict-item]
             plots,
             column_shares=[3, 2],
         ),

@@ -73,10 +73,11 @@ ENTITY_PATHS: dict[str, str] = {
         "other coordinates at qpos0); static for bodies the arm does not move"
     ),
     "world/target_path": "static LineStrips3D: the target path (the given path points, else record.target_pos)",
-    "world/traced_path/seg<k>": (
-        "LineStrips3D over sim_time: the end-effector trace up to the current time, split into consecutive "
-        "segments seg0000, seg0001, ... (each grows during its time window and then stays), so the trace "
-        "grows with the time cursor without re-sending the whole path at every step"
+    "world/traced_path": (
+        "LineStrips3D over sim_time: the end-effector trace, one short strip every few control steps (the "
+        "points since the one before), which the 3D view draws from the run's start up to the time cursor (a "
+        "visible time range on this entity in the blueprint), so the trace grows with the time cursor "
+        "without re-sending the whole path at every step"
     ),
     "world/ee": "Points3D over sim_time: the end-effector site position (record.ee_pos)",
     "world/target": "Points3D over sim_time: the target position (record.target_pos)",

@@ -43,7 +43,7 @@ from ftcontrol.io.rerun_cache import static_chunk
 from ftcontrol.io.rerun_events import detection_text, failure_text
 from ftcontrol.io.rerun_flush import FILE_FLUSH_TIMEOUT, RecordingSink, RecordingWriteError, release_recordings
 from ftcontrol.io.rerun_replay import PoseReplay
-from ftcontrol.io.rerun_trace import TRACE_STRIDE, segment_length, segment_rows
+from ftcontrol.io.rerun_trace import TRACE_ENTITY, TRACE_STRIDE, trace_pieces
 from ftcontrol.io.rerun_view import BlueprintSender
 from ftcontrol.io.rerun_arm import (
     arm_body_ids, body_entities, framing_points, label_style, moving_bodies, replay_kinematics, send_model_geometry,
@@ -103,7 +103,9 @@ class RecordingStreamer:
         recording_name: the name shown in the viewer.
         target_path_points: ``(K, 3)`` points of the target path, drawn statically (None:
             the target positions of the first chunk).
-        expected_steps: control steps of the whole run (sizes the trace segments).
+        expected_steps: control steps of the whole run (a hint, kept as
+            :attr:`expected_steps`; the helper process of :mod:`ftcontrol.io.recorder` sizes its
+            copy of the trace with it).
         geometry: log the arm's geometry and body poses.
         live: an extra sink (``rr.GrpcSink``) streaming to a viewer, or None.
     """
@@ -128,7 +130,7 @@ class RecordingStreamer:
         self.model_path = model_path
         self.path_points = target_path_points
         self.expected_steps = max(expected_steps, 1)
-        self.B = segment_length(self.expected_steps, 0)  # trace segment rows, fixed with the first chunk
+        self._trace_end: int | None = None  # the last row of the trace sent
         reach = float(kinematics.reach)
         self.marker_radius = max(0.01, 0.012 * reach)
         self.failure_radius = max(0.08, 0.035 * reach)
@@ -268,7 +270,6 @@ class RecordingStreamer:
         first = start == 0 or self._last_time is None
         replay = replay_kinematics(self.model, self.kin, _f64(record.q[start:stop]), self._replay)
         if first:
-            self.B = segment_length(self.expected_steps, stop - start)
             self._first_chunk(record, start, stop, replay)
         tc = t[start:stop]
         index = cols.TimeIndex(TIMELINE, tc)  # shared by every entity with a row per step
@@ -313,13 +314,14 @@ class RecordingStreamer:
         self._send_trace(_f64(record.ee_pos), _f64(record.t), start, stop)
 
     def _send_trace(self, ee: FloatArray, t: FloatArray, start: int, stop: int) -> None:
-        """The end-effector trace (:mod:`ftcontrol.io.rerun_trace`): one entity per segment."""
+        """The end-effector trace's pieces (:mod:`ftcontrol.io.rerun_trace`)."""
         finite = None if np.isfinite(ee[:stop]).all() else np.asarray(np.isfinite(ee[:stop]).all(axis=1))
-        for seg in segment_rows(finite, start, stop, self.B):
-            entity = f"world/traced_path/seg{seg.segment:04d}"
-            self._style(entity, ("trace",), lambda: rr.LineStrips3D.from_fields(colors=[_TRACE_COLOR],
-                                                                             radii=rr.Radius.ui_points(2.0)))
-            self._send(entity, cols.TimeIndex(TIMELINE, t[seg.ends]), cols.strips3d(ee[seg.points], seg.lengths))
+        pieces = trace_pieces(finite, start, stop, self._trace_end)
+        if pieces.ends.size:
+            self._trace_end = int(pieces.ends[-1])
+            self._style(TRACE_ENTITY, ("trace",), lambda: rr.LineStrips3D.from_fields(colors=[_TRACE_COLOR],
+                                                                                   radii=rr.Radius.ui_points(2.0)))
+            self._send(TRACE_ENTITY, cols.TimeIndex(TIMELINE, t[pieces.ends]), cols.strips3d(ee[pieces.points], pieces.lengths))
 
     def _send_failures(self, events: Sequence[FailureEvent], replay: Any, tc: FloatArray) -> None:
         n, last = len(self.names), float(tc[-1])

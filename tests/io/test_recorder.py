@@ -24,12 +24,13 @@ from ftcontrol.io import recorder as helper
 from ftcontrol.io.rerun_flush import RecordingWriteError
 from ftcontrol.io.rerun_read import read_series, read_text_log
 from ftcontrol.io.rerun_stream import INCOMPLETE_MESSAGE
+from ftcontrol.io.rerun_trace import TRACE_ENTITY
 from ftcontrol.sim.scenario import default_scenario_path, load_scenario
 
 pytestmark = pytest.mark.filterwarnings("ignore:RRD file has no footer")
 
-TRACE = "world/traced_path/"
-"""The end-effector trace's segments (their lengths follow the first chunk's: compared as points)."""
+TRACE = TRACE_ENTITY
+"""The end-effector trace (its strips end at each chunk's last row: compared as points)."""
 
 
 def _nan_free(v: object) -> object:
@@ -71,8 +72,7 @@ def _entities(path: Path) -> dict[str, dict[str, list]]:
 
 def _trace_points(ents: dict[str, dict[str, list]]) -> np.ndarray:
     """Every point of the end-effector trace's strips, unique and sorted."""
-    pts = [p for e, d in ents.items() if e.startswith(TRACE)
-           for strips in d.get("LineStrips3D:strips", []) for strip in strips for p in strip]
+    pts = [p for strips in ents[TRACE].get("LineStrips3D:strips", []) for strip in strips for p in strip]
     return np.unique(np.asarray(pts, dtype=np.float32).reshape(-1, 3), axis=0)
 
 
@@ -89,12 +89,12 @@ def iiwa_runs(tmp_path_factory: pytest.TempPathFactory) -> tuple[object, object]
 def test_the_helper_writes_the_recording_made_in_process(iiwa_runs) -> None:
     remote, local = iiwa_runs
     a, b = _entities(remote.rrd_path), _entities(local.rrd_path)
-    assert {e for e in a if not e.startswith(TRACE)} == {e for e in b if not e.startswith(TRACE)}
+    assert set(a) == set(b) and TRACE in a
     assert any(e.startswith("world/arm/bodies/") for e in a) and "world/failures/j3" in a
     for d in (a, b):
         assert d["__properties"].pop("static RecordingInfo:start_time")  # when each recording started
     for entity in b:
-        if not entity.startswith(TRACE):
+        if entity != TRACE:
             assert a[entity] == b[entity], entity
     np.testing.assert_array_equal(_trace_points(a), _trace_points(b))
     timing = ("wall_time", "realtime_factor")

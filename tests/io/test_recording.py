@@ -14,6 +14,7 @@ from rerun.chunk import RrdReader
 from ftcontrol.core.kinematics import ArmKinematics
 from ftcontrol.sim.trace import FailureEvent, RunTrace
 from ftcontrol.io.rerun_stream import TRACE_STRIDE
+from ftcontrol.io.rerun_trace import TRACE_ENTITY
 from ftcontrol.io.rerun_log import (
     APPLICATION_ID,
     ENTITY_PATHS,
@@ -223,6 +224,17 @@ def test_recording_store_timeline_and_blueprint(case, tmp_path: Path) -> None:
     assert len(recordings) == 1
     assert recordings[0].application_id == APPLICATION_ID
     assert reader.blueprints(), "the blueprint is sent with the recording"
+    # the 3D view draws the trace from the run's start up to the time cursor
+    (blueprint,) = reader.blueprints()
+    ranges = [c.to_record_batch().column("VisibleTimeRanges:ranges").flatten()
+              for c in RrdReader(out).stream(store=blueprint) if f"/overrides/{TRACE_ENTITY}/" in c.entity_path]
+    assert len(ranges) == 1 and len(ranges[0]) == 1
+    vtr = ranges[0]
+    assert vtr.field("timeline").to_pylist() == [TIMELINE]
+    start, end = (vtr.field("range").field(k) for k in ("start", "end"))
+    names = dict(zip(start.type.type_codes, (f.name for f in start.type)))
+    assert names[start.type_codes[0].as_py()] == "Infinite"
+    assert names[end.type_codes[0].as_py()] == "CursorRelative" and end.to_pylist() == [0]
     # every temporal chunk is on sim_time, and only on it
     timelines = {tuple(c.timeline_names) for c in RrdReader(out).stream() if not c.is_static}
     assert timelines == {(TIMELINE,)}
@@ -288,25 +300,17 @@ def test_geometry_and_3d_entities(case, tmp_path: Path) -> None:
         assert len(rows) == T
         np.testing.assert_allclose(np.asarray([r[0] for r in rows]), expected, atol=1e-5)
 
-    # traced path: segments whose final strips, joined, are the whole ee trace,
-    # and at each step the trace reaches the current ee position
-    segs = sorted(e for e in chunks if e.startswith("world/traced_path/"))
-    assert segs
-    joined = []
-    all_times = []
-    for i, e in enumerate(segs):
-        times, rows = column_rows(chunks[e], "LineStrips3D:strips")
-        all_times.extend(times.tolist())
-        last = np.asarray(rows[-1][0])
-        joined.append(last if i == 0 else last[1:])
-        first_end = np.asarray(rows[0][0])[-1]
-        k = int(np.argmin(np.abs(rec.t - times[0])))
-        np.testing.assert_allclose(first_end, rec.ee_pos[k], atol=1e-5)
-    np.testing.assert_allclose(np.concatenate(joined), rec.ee_pos, atol=1e-5)
-    # the strip grows at least every TRACE_STRIDE control steps, at steps of the run, up to the last
-    upd = np.unique(np.round(np.asarray(all_times), 9))
-    idx = np.searchsorted(np.round(rec.t, 9), upd)
-    assert np.allclose(rec.t[idx], upd, atol=1e-9)
+    # traced path: one entity of short strips, each from the previous update row to its own
+    # row, which joined end to end are the whole ee trace; updated at least every
+    # TRACE_STRIDE control steps, at steps of the run, up to the last
+    times, rows = column_rows(chunks[TRACE_ENTITY], "LineStrips3D:strips")
+    strips = [np.asarray(r[0]) for r in rows]
+    joined = np.concatenate([strips[0]] + [s_[1:] for s_ in strips[1:]])
+    np.testing.assert_allclose(joined, rec.ee_pos, atol=1e-5)
+    idx = np.searchsorted(np.round(rec.t, 9), np.round(times, 9))
+    assert np.allclose(rec.t[idx], times, atol=1e-9)
+    for k, strip in zip(idx, strips):
+        np.testing.assert_allclose(strip[-1], rec.ee_pos[k], atol=1e-5)  # each ends at its own row
     assert idx[0] == 0 and idx[-1] == rec.t.size - 1 and np.max(np.diff(idx)) <= TRACE_STRIDE
 
     # failure marker: a point at the joint anchor from the failure time on

@@ -28,6 +28,7 @@ from ftcontrol.io import rerun_arm, rerun_cache, rerun_columns as cols, rerun_vi
 from ftcontrol.io.blueprint import TIMELINE, Framing, make_blueprint
 from ftcontrol.io.rerun_log import write_recording
 from ftcontrol.io.rerun_replay import PoseReplay, replay_poses_mujoco
+from ftcontrol.io.rerun_trace import TRACE_ENTITY
 from conftest import MODELS
 from test_recording import chunks_by_entity, column_rows, planar_model, synthetic_record
 
@@ -315,9 +316,11 @@ def test_non_finite_rows_are_left_out(tmp_path: Path) -> None:
     body = f"world/arm/bodies/{model.body(int(model.jnt_bodyid[kin.joint_ids[-1]])).name}"
     times, _ = column_rows(chunks[body], "Transform3D:translation")
     np.testing.assert_allclose(times, np.delete(rec.t, 20), atol=1e-9)
-    for e in (e for e in chunks if e.startswith("world/traced_path/")):
-        for strip in column_rows(chunks[e], "LineStrips3D:strips")[1]:
-            assert np.all(np.isfinite(np.asarray(strip[0], dtype=float)))
+    strips = [np.asarray(r[0], dtype=float) for r in column_rows(chunks[TRACE_ENTITY], "LineStrips3D:strips")[1]]
+    assert all(np.all(np.isfinite(s)) for s in strips)
+    joined = np.concatenate([strips[0]] + [s[1:] if s.size and np.allclose(s[0], p[-1]) else s
+                                            for p, s in zip(strips, strips[1:])])
+    np.testing.assert_allclose(joined, rec.ee_pos[np.all(np.isfinite(rec.ee_pos), axis=1)], atol=1e-6)
 
 
 def _stream(path: Path, model: mujoco.MjModel, mpath: Path, kin: ArmKinematics, rec, chunk: int) -> Path:
@@ -361,10 +364,12 @@ def test_streamed_recording_holds_the_trace(tmp_path: Path) -> None:
             data.qpos[kin.qpos_ids] = rec.q[k]
             mujoco.mj_kinematics(model, data)
             np.testing.assert_allclose(np.asarray(rows[k]).reshape(3), data.xpos[b], atol=1e-6)
-    segs = sorted(e for e in chunks if e.startswith("world/traced_path/"))
-    joined = [np.asarray(column_rows(chunks[e], "LineStrips3D:strips")[1][-1][0]) for e in segs]
-    np.testing.assert_allclose(np.concatenate([joined[0]] + [j[1:] for j in joined[1:]]), rec.ee_pos, atol=1e-6)
-    assert len(segs) == 2  # B = 300 rows: MIN_SEGMENT (256 > sqrt(450)) rounded up to whole chunks of 100
+    assert not any(e.startswith(f"{TRACE_ENTITY}/") for e in chunks)  # one entity
+    times, rows = column_rows(chunks[TRACE_ENTITY], "LineStrips3D:strips")
+    strips = [np.asarray(r[0]) for r in rows]
+    np.testing.assert_allclose(np.concatenate([strips[0]] + [s[1:] for s in strips[1:]]), rec.ee_pos, atol=1e-6)
+    ends = np.searchsorted(np.round(rec.t, 9), np.round(times, 9))
+    assert {99, 199, 299, 399, 449} <= set(ends.tolist())  # every chunk's last row, the strips joining across chunks
     ev = rec.failures[0]
     for plot, arrays in (("w", (rec.w, rec.min_r)), ("q", (rec.q,)), ("r", None)):
         for what, tm in (("locked", ev.time), ("detected", ev.detected_time)):

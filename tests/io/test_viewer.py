@@ -294,3 +294,29 @@ def test_menagerie_iiwa_visible_in_viewer(viewer: HeadlessViewer, tmp_path: Path
     assert n_bare < 0.1 * n_arm
     # mostly grey, few orange pixels; its own floor and box are in the scene
     _assert_framed(_iiwa_orange(img_arm), _path(img_arm), 0.001, min_span=0.2)
+
+
+def _trace(img: np.ndarray) -> np.ndarray:
+    """Pixels of the end-effector trace (orange 255, 170, 0; not the yellow end-effector marker)."""
+    r, g, b = img[..., 0], img[..., 1], img[..., 2]
+    return (r > 200) & (g > 120) & (g < 200) & (b < 70)
+
+
+def test_trace_grows_with_the_time_cursor(viewer: HeadlessViewer, tmp_path: Path) -> None:
+    """The 3D view draws the trace's pieces from the run's start up to the time cursor (the
+    blueprint's visible time range on it): more of it the later the cursor, none of the
+    future. Without the arm's geometry, which would hide parts of it."""
+    mpath = tmp_path / "tiny_planar3.xml"
+    mpath.write_text(PLANAR_XML)
+    model = mujoco.MjModel.from_xml_path(str(mpath))
+    kin = ArmKinematics(model, site="ee", task="planar-xy")
+    rec = _record(kin)
+    out = write_recording(tmp_path / "trace.rrd", model=model, model_path=mpath, kinematics=kin, record=rec,
+                          recording_name="trace test", geometry=False)
+    counts = []
+    for frac in (0.25, 0.5, 1.0):
+        t = float(rec.t[int(frac * (rec.t.size - 1))])
+        counts.append(int(_trace(viewer.screenshot_3d(out, tmp_path / f"trace_{frac}.png", t)).sum()))
+    print(f"trace pixels at a quarter, half and all of the run: {counts}")
+    assert 50 < counts[0] < counts[1] < counts[2]
+    assert counts[2] > 1.5 * counts[0]

@@ -4,7 +4,8 @@ the time-series plots, and the timeline they use.
 * :func:`frame_points`: an orbit camera (:class:`Framing`) that frames a cloud of points
   (the arm's bodies over the run and the target path), for any arm and any path, through
   the cloud's :class:`ViewSphere` (which tells whether a camera still frames a grown cloud).
-* :func:`make_blueprint`: the layout a recording opens on.
+* :func:`make_blueprint`: the layout a recording opens on (its 3D view draws the
+  end-effector trace's pieces up to the time cursor: :mod:`ftcontrol.io.rerun_trace`).
 * :func:`send_failure_marks`: a vertical line on every time-series plot at each failure's
   time (legend ``<joint> locked``) and, when detection is delayed, at its detection
   (``<joint> detected``); entities ``marks/<plot>/<joint>_locked`` / ``_detected``.
@@ -127,7 +128,9 @@ def _series_view(plot: str, name: str, contents: Iterable[str], origin: str = "/
 
 
 def make_blueprint(*, has_orientation: bool = True, framing: Framing | None = None) -> rrb.Blueprint:
-    """The layout a recording opens on: the 3D view of ``world`` beside the plots.
+    """The layout a recording opens on: the 3D view of ``world`` beside the plots (the view
+    shows the end-effector trace's pieces from the run's start to the time cursor, a visible
+    time range on :data:`~ftcontrol.io.rerun_trace.TRACE_ENTITY`; everything else at the cursor).
 
     Right column, top to bottom: ``r_i`` per joint, ``w`` and ``min r``, the tracking errors
     (the slack flag and the event log in tabs beside it), the joint angles (the per-joint

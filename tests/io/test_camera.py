@@ -19,12 +19,10 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import pytest
-from rerun.chunk import RrdReader
 
 from ftcontrol.core.kinematics import ArmKinematics
 from ftcontrol.io.blueprint import FOV_Y, ViewSphere, frame_points, frame_sphere, view_sphere
-from ftcontrol.io.rerun_stream import RecordingStreamer
-from test_recording import planar_model, synthetic_record
+from test_recording import blueprint_cameras, planar_model, stream_record, synthetic_record
 
 RNG = np.random.default_rng(11)
 
@@ -73,29 +71,6 @@ def test_still_frames_only_what_the_camera_sees() -> None:
     assert s.still_frames(ViewSphere((0.05, 0.0, 0.0), 1.0, False))
 
 
-def _cameras(path: Path) -> list[tuple[list[float], list[float]]]:
-    """``(position, look_target)`` of each camera of the file's blueprint, in order."""
-    reader = RrdReader(path)
-    (blueprint,) = reader.blueprints()
-    rows = []
-    for c in reader.stream(store=blueprint):
-        if c.entity_path.endswith("/EyeControls3D"):
-            b = c.to_record_batch()
-            rows += list(zip(b.column("blueprint").to_pylist(), b.column("EyeControls3D:position").to_pylist(),
-                             b.column("EyeControls3D:look_target").to_pylist()))
-    return [(p[0], t[0]) for _, p, t in sorted(rows)]
-
-
-def _stream(path: Path, model: mujoco.MjModel, mpath: Path, kin: ArmKinematics, rec, chunk: int) -> Path:
-    s = RecordingStreamer(path, model=model, model_path=mpath, kinematics=kin, recording_name="cam",
-                          target_path_points=rec.target_pos, expected_steps=rec.t.size)
-    for start in range(0, rec.t.size, chunk):
-        stop = min(start + chunk, rec.t.size)
-        s.send(rec, start, stop, [f for f in rec.failures if f.time <= rec.t[stop - 1] + 1e-9])
-    s.finish(complete=True, steps=rec.t.size)
-    return path
-
-
 def _arm_points(model: mujoco.MjModel, kin: ArmKinematics, q: np.ndarray) -> np.ndarray:
     """Every body origin (but the world's) at every row of ``q``."""
     data = mujoco.MjData(model)
@@ -114,8 +89,8 @@ def test_streamed_camera_sees_the_whole_run(tmp_path: Path, leaves: bool) -> Non
     rec = synthetic_record(kin, steps=400)
     if leaves:  # in its last chunk the arm swings out to the other side: out of the first camera's view
         rec.q[300:] = rec.q[300:] * 0.0 + np.array([math.pi, 0.0, 0.0])
-    out = _stream(tmp_path / "cam.rrd", model, mpath, kin, rec, chunk=100)
-    cams = _cameras(out)
+    out = stream_record(tmp_path / "cam.rrd", model, mpath, kin, rec, chunk=100, path_points=rec.target_pos)
+    cams = blueprint_cameras(out)
     assert len(cams) == (2 if leaves else 1)
     position, target = cams[-1]
     assert _in_view(position, target, _arm_points(model, kin, rec.q)).all()

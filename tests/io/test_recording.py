@@ -13,7 +13,7 @@ from rerun.chunk import RrdReader
 
 from ftcontrol.core.kinematics import ArmKinematics
 from ftcontrol.sim.trace import FailureEvent, RunTrace
-from ftcontrol.io.rerun_stream import TRACE_STRIDE
+from ftcontrol.io.rerun_stream import TRACE_STRIDE, RecordingStreamer
 from ftcontrol.io.rerun_trace import TRACE_ENTITY
 from ftcontrol.io.rerun_log import (
     APPLICATION_ID,
@@ -144,6 +144,32 @@ def column_rows(chunks: list, column: str) -> tuple[np.ndarray, list]:
         rows.extend(batch.column(column).to_pylist())
     order = np.argsort(times, kind="stable")
     return np.asarray(times)[order], [rows[i] for i in order]
+
+
+def blueprint_cameras(path: Path) -> list[tuple[list[float], list[float]]]:
+    """``(position, look_target)`` of each 3D camera of the file's (one) blueprint, by blueprint time."""
+    reader = RrdReader(path)
+    (blueprint,) = reader.blueprints()
+    rows = []
+    for c in reader.stream(store=blueprint):
+        if c.entity_path.endswith("/EyeControls3D"):
+            b = c.to_record_batch()
+            rows += list(zip(b.column("blueprint").to_pylist(), b.column("EyeControls3D:position").to_pylist(),
+                             b.column("EyeControls3D:look_target").to_pylist()))
+    return [(p[0], t[0]) for _, p, t in sorted(rows)]
+
+
+def stream_record(path: Path, model: mujoco.MjModel, mpath: Path, kin: ArmKinematics, rec: RunTrace, chunk: int,
+                  path_points: np.ndarray) -> Path:
+    """``rec`` sent as a run is streamed (target path ``path_points``): ``chunk`` rows at a
+    time with the failure events known by then, then the closing part."""
+    s = RecordingStreamer(path, model=model, model_path=mpath, kinematics=kin, recording_name="streamed",
+                          target_path_points=path_points, expected_steps=rec.t.size)
+    for start in range(0, rec.t.size, chunk):
+        stop = min(start + chunk, rec.t.size)
+        s.send(rec, start, stop, [f for f in rec.failures if f.time <= rec.t[stop - 1] + 1e-9])
+    s.finish(complete=True, steps=rec.t.size)
+    return path
 
 
 def body_name(model: mujoco.MjModel, body_id: int) -> str:

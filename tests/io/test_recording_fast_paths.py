@@ -30,7 +30,7 @@ from ftcontrol.io.rerun_log import write_recording
 from ftcontrol.io.rerun_replay import PoseReplay, replay_poses_mujoco
 from ftcontrol.io.rerun_trace import TRACE_ENTITY
 from conftest import MODELS
-from test_recording import chunks_by_entity, column_rows, planar_model, synthetic_record
+from test_recording import blueprint_cameras, chunks_by_entity, column_rows, planar_model, stream_record, synthetic_record
 
 RNG = np.random.default_rng(7)
 
@@ -257,18 +257,6 @@ def _layout_views(item: object) -> set[tuple[str, str]]:
     return out
 
 
-def _eye_positions(path: Path) -> list[list[float]]:
-    """The 3D camera positions of the file's (one) blueprint, by blueprint time."""
-    reader = RrdReader(path)
-    (blueprint,) = reader.blueprints()
-    rows = []
-    for c in reader.stream(store=blueprint):
-        if c.entity_path.endswith("/EyeControls3D"):
-            b = c.to_record_batch()
-            rows += list(zip(b.column("blueprint").to_pylist(), b.column("EyeControls3D:position").to_pylist()))
-    return [p[0] for _, p in sorted(rows)]
-
-
 def test_blueprint_sent_once_and_reframed(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     model, mpath = planar_model(tmp_path)
     kin = ArmKinematics(model, site="ee", task="planar-xy")
@@ -283,7 +271,7 @@ def test_blueprint_sent_once_and_reframed(tmp_path: Path, monkeypatch: pytest.Mo
     send.close()
     send.rec.flush()
     send.rec.disconnect()
-    assert _eye_positions(out) == [[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]]
+    assert [p for p, _ in blueprint_cameras(out)] == [[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]]
     # the layout is make_blueprint's: its views, by name and kind
     names = set()
     for c in RrdReader(out).stream(store=RrdReader(out).blueprints()[0]):
@@ -323,19 +311,6 @@ def test_non_finite_rows_are_left_out(tmp_path: Path) -> None:
     np.testing.assert_allclose(joined, rec.ee_pos[np.all(np.isfinite(rec.ee_pos), axis=1)], atol=1e-6)
 
 
-def _stream(path: Path, model: mujoco.MjModel, mpath: Path, kin: ArmKinematics, rec, chunk: int) -> Path:
-    """``rec`` sent as a run is streamed: ``chunk`` rows at a time, then the closing part."""
-    from ftcontrol.io.rerun_stream import RecordingStreamer
-
-    s = RecordingStreamer(path, model=model, model_path=mpath, kinematics=kin, recording_name="streamed",
-                          target_path_points=rec.target_pos[::5], expected_steps=rec.t.size)
-    for start in range(0, rec.t.size, chunk):
-        stop = min(start + chunk, rec.t.size)
-        s.send(rec, start, stop, [f for f in rec.failures if f.time <= rec.t[stop - 1] + 1e-9])
-    s.finish(complete=True, steps=rec.t.size)
-    return path
-
-
 def test_streamed_recording_holds_the_trace(tmp_path: Path) -> None:
     """A run streamed in chunks: every series, point and body pose read back equals the trace,
     the end-effector trace's segments join into the whole path, and the failure marks stand
@@ -343,7 +318,7 @@ def test_streamed_recording_holds_the_trace(tmp_path: Path) -> None:
     model, mpath = planar_model(tmp_path)
     kin = ArmKinematics(model, site="ee", task="planar-xy")
     rec = synthetic_record(kin, steps=450)
-    out = _stream(tmp_path / "s.rrd", model, mpath, kin, rec, chunk=100)
+    out = stream_record(tmp_path / "s.rrd", model, mpath, kin, rec, chunk=100, path_points=rec.target_pos[::5])
     from ftcontrol.io.rerun_read import read_series
 
     for entity, expected in (("joints/q", rec.q), ("measures/r", rec.r), ("measures/w", rec.w),

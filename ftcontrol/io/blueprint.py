@@ -160,7 +160,7 @@ def make_blueprint(*, has_orientation: bool = True, framing: Framing | None = No
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Spatial3DView(origin="/world", name="arm", eye_controls=eye_controls(framing),
-                              overrides={f"/{TRACE_ENTITY}": trace_time_range(TIMELINE)}),  # type: ignore[dict-item]
+                              overrides={f"/{TRACE_ENTITY}": trace_time_range(TIMELINE)}),
             plots,
             column_shares=[3, 2],
         ),

@@ -103,9 +103,9 @@ class RecordingStreamer:
         recording_name: the name shown in the viewer.
         target_path_points: ``(K, 3)`` points of the target path, drawn statically (None:
             the target positions of the first chunk).
-        expected_steps: control steps of the whole run (a hint, kept as
-            :attr:`expected_steps`; the helper process of :mod:`ftcontrol.io.recorder` sizes its
-            copy of the trace with it).
+        expected_steps: control steps of the whole run (not used here: the helper process of
+            :mod:`ftcontrol.io.recorder`, given the same arguments, sizes its copy of the trace
+            with it).
         geometry: log the arm's geometry and body poses.
         live: an extra sink (``rr.GrpcSink``) streaming to a viewer, or None.
     """
@@ -129,7 +129,6 @@ class RecordingStreamer:
         self.names = tuple(kinematics.joint_names)
         self.model_path = model_path
         self.path_points = target_path_points
-        self.expected_steps = max(expected_steps, 1)
         self._trace_end: int | None = None  # the last row of the trace sent
         reach = float(kinematics.reach)
         self.marker_radius = max(0.01, 0.012 * reach)

@@ -11,10 +11,13 @@ before it (so that consecutive strips join; the first strip is the first row's p
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    import rerun.blueprint as rrb
 
 __all__ = ["TRACE_ENTITY", "TRACE_STRIDE", "TracePieces", "trace_pieces", "trace_time_range"]
 
@@ -56,7 +59,7 @@ def trace_pieces(finite: NDArray[np.bool_] | None, start: int, stop: int, previo
     return TracePieces(ends, idx[keep], np.add.reduceat(keep.astype(np.int64), starts))
 
 
-def trace_time_range(timeline: str) -> object:
+def trace_time_range(timeline: str) -> rrb.VisibleTimeRanges:
     """The 3D view's visible time range of :data:`TRACE_ENTITY`: from the start of
     ``timeline`` to the time cursor (``rrb.VisibleTimeRanges``)."""
     import rerun.blueprint as rrb

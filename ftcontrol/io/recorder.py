@@ -4,8 +4,9 @@ Writing a recording on the simulating thread costs a default run (0.09 s) about 
 Rerun work of one recording (some 35 calls building and sending chunks, the blueprint, the
 flushes and the file's footer), which the GIL keeps from overlapping the simulation, on
 whichever thread of the process it runs. A helper process has a GIL of its own:
-:class:`RemoteStreamer` sends it the trace's new rows every :data:`CHUNK_WALL` seconds of
-the run, and it runs the same :class:`~ftcontrol.io.rerun_stream.RecordingStreamer` with
+:class:`RemoteStreamer` hands it the trace's new rows every :data:`CHUNK_WALL` seconds of
+the run (copied into memory both processes map, :mod:`ftcontrol.io.shared_rows`; through
+the pipe where there is none), and it runs the same :class:`~ftcontrol.io.rerun_stream.RecordingStreamer` with
 them on the machine's other core while the run goes on, so that after the run only its
 last rows, the closing properties and the file's footer remain to be written. The file is
 the same as the one written in-process (``tests/io/test_recorder.py``).
@@ -45,6 +46,7 @@ from typing import Any
 import numpy as np
 
 from ftcontrol.io.rerun_flush import FILE_FLUSH_TIMEOUT, FLUSH_POLL, RecordingWriteError, release_recordings
+from ftcontrol.io.shared_rows import RowBuffer, RowView
 from ftcontrol.sim.trace import RunTrace
 
 __all__ = ["CHUNK_WALL", "READY_TIMEOUT", "Recorder", "RecorderError", "RemoteStreamer", "recorder", "remote_streamer"]
@@ -71,10 +73,16 @@ class Recorder:
         ours, theirs = socket.socketpair()
         root = str(Path(__file__).resolve().parents[2])  # the folder holding the ftcontrol package
         env = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in (root, os.environ.get("PYTHONPATH")) if p)}
+        self.rows = RowBuffer.create()  # the runs' rows go through shared memory (None: the pipe)
+        fds = (theirs.fileno(),) if self.rows is None else (theirs.fileno(), self.rows.fd)
         try:
             self.proc = subprocess.Popen(
-                [sys.executable, "-m", "ftcontrol.io.recorder", str(theirs.fileno())], pass_fds=(theirs.fileno(),),
+                [sys.executable, "-m", "ftcontrol.io.recorder", *map(str, fds)], pass_fds=fds,
                 stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, env=env, start_new_session=True)
+        except BaseException:
+            if self.rows is not None:
+                self.rows.close()
+            raise
         finally:
             theirs.close()
         self.conn = Connection(ours.detach())
@@ -114,6 +122,8 @@ class Recorder:
         except subprocess.TimeoutExpired:
             self.proc.kill()
             self.proc.wait()
+        if self.rows is not None:
+            self.rows.close()
 
 
 _RECORDER: Recorder | None = None
@@ -192,8 +202,13 @@ class RemoteStreamer:
         self._error: BaseException | None = None
         kin = kinematics
         arm = (pickle.dumps(model), kin.site_name, kin.task, kin.scale, tuple(kin.joint_names))
+        # rows [0, capacity) go through the shared memory, any beyond (more steps than
+        # announced) through the pipe
+        self._capacity = max(int(kwargs.get("expected_steps", 0)), 0) + 1
+        self._shared = None if rec.rows is None else rec.rows.trace(tuple(kin.joint_names), self._capacity)
+        shared = None if self._shared is None or rec.rows is None else (self._capacity, rec.rows.size)
         rec.busy = True
-        self._send(("open", str(self.path), kwargs, arm))
+        self._send(("open", str(self.path), kwargs, arm, shared))
 
     def _send(self, msg: tuple[Any, ...]) -> None:
         try:
@@ -228,7 +243,13 @@ class RemoteStreamer:
             raise self._died() from None
         self._raise()
         if stop > start:
-            arrays = {name: np.asarray(getattr(record, name)[start:stop]) for name in _FIELDS}
+            shared = self._shared
+            if shared is not None and stop <= self._capacity:
+                for name in _FIELDS:
+                    getattr(shared, name)[start:stop] = getattr(record, name)[start:stop]
+                arrays = None  # in the shared memory
+            else:
+                arrays = {name: np.asarray(getattr(record, name)[start:stop]) for name in _FIELDS}
             self._send(("rows", start, stop, arrays, list(events), flush))
             self.sent = stop
 
@@ -295,8 +316,8 @@ class _Helper:
     """The helper's state: the recording open (its streamer and its copy of the trace), and
     the first error it raised (reported at once, and again with the ``done``)."""
 
-    def __init__(self, conn: Connection) -> None:
-        self.conn = conn
+    def __init__(self, conn: Connection, shared: RowView | None = None) -> None:
+        self.conn, self.shared = conn, shared
         self.streamer: Any = None
         self.trace: Any = None
         self.error: tuple[str, str] | None = None
@@ -321,21 +342,26 @@ class _Helper:
                 self.error = _error(exc)
                 self.conn.send(("error", self.error))
 
-    def open(self, path: str, kwargs: dict[str, Any], arm: tuple[Any, ...]) -> None:
+    def open(self, path: str, kwargs: dict[str, Any], arm: tuple[Any, ...], shared: tuple[int, int] | None) -> None:
         from ftcontrol.io.rerun_stream import RecordingStreamer
 
         model, kin = _arm(arm)
-        self.trace = RunTrace.allocate(tuple(kin.joint_names), max(int(kwargs.get("expected_steps", 0)), 0) + 1)
+        names = tuple(kin.joint_names)
+        if shared is not None and self.shared is not None:  # the rows the simulating process writes
+            self.trace = self.shared.trace(names, *shared)
+        else:
+            self.trace = RunTrace.allocate(names, max(int(kwargs.get("expected_steps", 0)), 0) + 1)
         self.streamer = RecordingStreamer(Path(path), model=model, kinematics=kin, **kwargs)
         self.streamer.defer_release = True
 
-    def rows(self, start: int, stop: int, arrays: dict[str, Any], events: list[Any], flush: bool) -> None:
+    def rows(self, start: int, stop: int, arrays: dict[str, Any] | None, events: list[Any], flush: bool) -> None:
+        """Rows ``[start, stop)``: in ``arrays``, or (None) in the shared memory already."""
         tr = self.trace
-        if stop > tr.t.shape[0]:  # more steps than announced: grow (filled as allocated)
+        if stop > tr.t.shape[0]:  # more steps than announced: grow (filled as allocated; a copy of shared rows)
             more = RunTrace.allocate(tr.joint_names, stop - tr.t.shape[0])
             for name in _FIELDS:
                 setattr(tr, name, np.concatenate([getattr(tr, name), getattr(more, name)]))
-        for name, values in arrays.items():
+        for name, values in (arrays or {}).items():
             getattr(tr, name)[start:stop] = values
         tr.size, tr.failures = stop, list(events)
         self.streamer.send(tr, start, stop, events, flush=flush)
@@ -383,13 +409,13 @@ def _warm_up() -> None:
     replay_kinematics(model, ArmKinematics(model, "ee", "position"), np.zeros((2, 1)))
 
 
-def _serve(conn: Connection) -> None:
+def _serve(conn: Connection, rows: RowView | None) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # only sent on purpose: a session of its own
     import ftcontrol.io.rerun_stream  # noqa: F401
 
     _warm_up()
     conn.send(("ready",))
-    helper = _Helper(conn)
+    helper = _Helper(conn, rows)
     while True:
         try:
             msg = conn.recv()
@@ -402,7 +428,7 @@ def _serve(conn: Connection) -> None:
 if __name__ == "__main__":
     _conn = Connection(int(sys.argv[1]))
     try:
-        _serve(_conn)
+        _serve(_conn, RowView(int(sys.argv[2])) if len(sys.argv) > 2 else None)
     finally:
         sys.stdout.flush()
         sys.stderr.flush()

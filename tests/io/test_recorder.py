@@ -344,3 +344,61 @@ def test_recordings_write_nothing_outside_the_output_folder(tmp_path: Path) -> N
     for run in ("thread", "process"):
         assert sorted(p.name for p in (out / run).iterdir()) == ["run.rrd", "summary.json"]
         assert read_series(out / run / "run.rrd", "measures/w")[0].size > 0
+
+
+def _same_recording(a_path: Path, b_path: Path) -> None:
+    """Every entity's data equal (the start time aside; the trace as points)."""
+    a, b = _entities(a_path), _entities(b_path)
+    assert set(a) == set(b)
+    for d in (a, b):
+        assert d["__properties"].pop("static RecordingInfo:start_time")
+    for entity in b:
+        if entity != TRACE:
+            assert a[entity] == b[entity], entity
+    np.testing.assert_array_equal(_trace_points(a), _trace_points(b))
+
+
+def test_rows_past_the_announced_steps_go_through_the_pipe(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Rows within the announced steps go through the shared memory (the message carries none),
+    the ones past them through the pipe, and the file is the one made in-process from the
+    same chunks."""
+    from ftcontrol.io.rerun_stream import RecordingStreamer
+
+    sc = load_scenario(write_planar3r_scenario(tmp_path, duration=1.0))
+    res = run_scenario(sc, out_dir=None, log=False)
+    rec = helper.recorder(wait=True)
+    assert rec is not None
+    sim, record = res.simulation, res.record
+    n = record.size
+    args = dict(model=sim.model, kinematics=sim.kinematics, model_path=sc.model_path, recording_name="long",
+                expected_steps=n // 3)
+    sent: list[tuple[object, ...]] = []
+    real_send = rec.conn.send
+    monkeypatch.setattr(rec.conn, "send", lambda msg: (sent.append(msg), real_send(msg))[1])
+    remote = helper.RemoteStreamer(rec, tmp_path / "remote.rrd", **args)
+    local = RecordingStreamer(tmp_path / "local.rrd", **args)
+    cuts = [0, n // 4, n // 2, n]  # within, across and past the capacity (n // 3 + 1 rows)
+    for a, b in zip(cuts, cuts[1:]):
+        remote.send(record, a, b, record.failures)
+        local.send(record, a, b, record.failures)
+    remote.finish(complete=True, steps=n)
+    local.finish(complete=True, steps=n)
+    rows = [m for m in sent if m[0] == "rows"]
+    assert [m[3] is None for m in rows] == ([True, False, False] if rec.rows is not None else [False] * 3)
+    _same_recording(tmp_path / "remote.rrd", tmp_path / "local.rrd")
+
+
+def test_a_helper_without_shared_memory_gets_the_rows_through_the_pipe(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(helper, "_RECORDER", None)  # a new helper for this test (the module's lives on)
+    monkeypatch.setattr(helper.RowBuffer, "create", classmethod(lambda cls: None))
+    sc = load_scenario(write_planar3r_scenario(tmp_path, duration=0.5))
+    try:
+        res = run_scenario(sc, out_dir=tmp_path / "pipe", recorder="process")
+        assert helper._RECORDER is not None and helper._RECORDER.rows is None
+    finally:
+        if helper._RECORDER is not None:
+            helper._RECORDER.stop()
+    t, w = read_series(res.rrd_path, "measures/w")
+    assert t.size == res.summary["control_steps"]
+    np.testing.assert_array_equal(w, res.record.w)

@@ -69,7 +69,7 @@ def run(quick: bool, ray: bool) -> dict[str, Any]:
     # the logging runs in a process of their own (Rerun's native threads, which a process
     # with logged runs keeps, would make this one spawn its workers, not fork them), and
     # before the campaigns (Ray's processes take seconds to end after its campaign)
-    res["logging"] = suite_system.logging_overhead(3 if quick else 100)
+    res["logging"] = suite_system.logging_overhead(6 if quick else 300)
     res["logging_overhead"] = res["logging"]["overhead"]
     res["logging_overhead_in_process"] = res["logging"]["in_process"]["overhead"]
     res["logging_cli"] = suite_system.cli_logging_overhead(2 if quick else 10)
@@ -112,15 +112,18 @@ def table(res: dict[str, Any]) -> str:
     L.append(f"  fitted exponent b (t ~ n^b): {sc['exponent']:.2f}")
     lg = res["logging"]
     L.append(f"default run: logging on {lg['log_on_s']:.3f} s, off {lg['log_off_s']:.3f} s -> overhead {100 * lg['overhead']:.1f} % "
-             f"(+{1e3 * (lg['log_on_s'] - lg['log_off_s']):.1f} ms; median of the pairs {100 * lg['overhead_paired']:.1f} %, "
-             f"quartiles {100 * lg['overhead_q25']:.1f} - "
+             f"(+{1e3 * (lg['log_on_s'] - lg['log_off_s']):.1f} ms; median of the {len(lg['on_all_s'])} pairs "
+             f"{100 * lg['overhead_paired']:.1f} %, 95 % CI {100 * lg['overhead_paired_ci95'][0]:.1f} - "
+             f"{100 * lg['overhead_paired_ci95'][1]:.1f} %, +{lg['added_ms_paired']:.1f} ms; quartiles {100 * lg['overhead_q25']:.1f} - "
              f"{100 * lg['overhead_q75']:.1f} %; simulating thread's CPU {100 * lg['overhead_cpu']:.1f} %; recorded by the helper process)")
     cl = res["logging_cli"]
     L.append(f"  whole 'ftcontrol run' command: on {cl['log_on_s']:.3f} s, off {cl['log_off_s']:.3f} s -> overhead "
              f"{100 * cl['overhead']:.1f} % (+{1e3 * (cl['log_on_s'] - cl['log_off_s']):.1f} ms)")
     ip = lg["in_process"]
     L.append(f"  recorded in-process: on {ip['log_on_s']:.3f} s, off {ip['log_off_s']:.3f} s -> overhead {100 * ip['overhead']:.1f} % "
-             f"(+{1e3 * (ip['log_on_s'] - ip['log_off_s']):.1f} ms; median of the pairs {100 * ip['overhead_paired']:.1f} %, "
+             f"(+{1e3 * (ip['log_on_s'] - ip['log_off_s']):.1f} ms; median of the {len(ip['on_all_s'])} pairs "
+             f"{100 * ip['overhead_paired']:.1f} %, 95 % CI {100 * ip['overhead_paired_ci95'][0]:.1f} - "
+             f"{100 * ip['overhead_paired_ci95'][1]:.1f} %, "
              f"quartiles {100 * ip['overhead_q25']:.1f} - "
              f"{100 * ip['overhead_q75']:.1f} %)")
     L.append(f"start-up to first control step: {res['startup_s']:.2f} s (runs: {', '.join(f'{t:.2f}' for t in res['startup']['all_s'])})")

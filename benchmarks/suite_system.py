@@ -8,6 +8,7 @@ campaign cells at once (against one alone): the ceiling of any two-worker speed-
 from __future__ import annotations
 
 import json
+import math
 import os
 import statistics
 import subprocess
@@ -40,10 +41,29 @@ def _overhead(sc: Any, tmp: Path, repeats: int, recorder: str) -> dict[str, Any]
     pairs = sorted(x / y - 1.0 for x, y in zip(on, off))
     q25, q75 = pairs[len(pairs) // 4], pairs[(3 * len(pairs)) // 4 if len(pairs) > 1 else 0]
     return {"log_on_s": a, "log_off_s": b, "overhead": a / b - 1.0, "overhead_paired": statistics.median(pairs),
+            "overhead_paired_ci95": median_ci95(pairs), "added_ms_paired": 1e3 * statistics.median(
+                x - y for x, y in zip(on, off)),
             "overhead_q25": q25, "overhead_q75": q75,
             "on_all_s": on, "off_all_s": off,
             "log_on_cpu_s": ca, "log_off_cpu_s": cb, "overhead_cpu": ca / cb - 1.0,
             "overhead_process_cpu": pa / pb - 1.0}
+
+
+def median_ci95(values: list[float]) -> list[float]:
+    """A distribution-free 95 % confidence interval of the median of ``values`` (independent
+    draws): the order statistics ``x_(k)`` and ``x_(n+1-k)`` with ``k`` the largest such that
+    a Binomial(n, 1/2) falls below ``k`` with probability at most 2.5 % (the whole range for
+    fewer than 6 values)."""
+    x = sorted(values)
+    n = len(x)
+    if n < 6:
+        return [x[0], x[-1]] if x else [math.nan, math.nan]
+    k, below = 0, 0.0
+    while below + math.comb(n, k) / 2.0**n <= 0.025:
+        below += math.comb(n, k) / 2.0**n
+        k += 1
+    k = max(k, 1)
+    return [x[k - 1], x[n - k]]
 
 
 def logging_overhead(repeats: int) -> dict[str, Any]:
@@ -62,13 +82,16 @@ def logging_overhead_here(repeats: int) -> dict[str, Any]:
     an output folder, so both write ``summary.json``), alternated ``repeats`` times in this
     process; ``overhead`` = median(on) / median(off) - 1 (wall time; ``overhead_paired``: the
     median over the pairs of on / off - 1, each logged run against the unlogged one beside
-    it, which the machine's slow and fast phases move less), with the default
+    it, which the machine's slow and fast phases move less; ``overhead_paired_ci95``: its
+    distribution-free 95 % confidence interval, :func:`median_ci95`; ``added_ms_paired``: the
+    median over the pairs of on - off in milliseconds), with the default
     ``recorder="auto"``: the recording made by the helper process
     (:mod:`ftcontrol.io.recorder`), started and warmed first, as in any process once its
     first runs are done. The same of the calling thread's CPU time (``overhead_cpu``: what
     the logging costs the simulating thread) and of this process's (``overhead_process_cpu``;
     the helper's is not counted). ``in_process``: the same with ``recorder="thread"`` (the
-    recording made in this process, what a single ``ftcontrol run`` does)."""
+    recording made in this process, what a single ``ftcontrol run`` does), over a third as
+    many pairs."""
     from ftcontrol.experiments.runner import run_scenario
     from ftcontrol.sim.scenario import default_scenario_path, load_scenario
 
@@ -77,7 +100,7 @@ def logging_overhead_here(repeats: int) -> dict[str, Any]:
         run_scenario(sc, out_dir=Path(tmp) / "warm", log=True, recorder="process")  # the helper started and ready
         run_scenario(sc, out_dir=Path(tmp) / "warm-thread", log=True, recorder="thread")  # imports, caches
         out = _overhead(sc, Path(tmp), repeats, "auto")
-        out["in_process"] = _overhead(sc, Path(tmp), repeats, "thread")
+        out["in_process"] = _overhead(sc, Path(tmp), max(6, repeats // 3), "thread")
     return out
 
 
@@ -85,7 +108,7 @@ def cli_logging_overhead(repeats: int) -> dict[str, Any]:
     """Wall time of the whole ``ftcontrol run`` command on the default scenario (a fresh
     interpreter each time: start-up, the run, the files, exit) with and without
     ``--no-log``, alternated ``repeats`` times: what logging adds to a single run, which
-    records in its own process (no helper would be ready in time)."""
+    records in the helper process the command starts first (``ftcontrol.cli._start_recorder``)."""
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     on: list[float] = []
     off: list[float] = []
@@ -105,6 +128,7 @@ def cli_logging_overhead(repeats: int) -> dict[str, Any]:
 _FIRST_STEP = """
 import sys, time
 from ftcontrol import cli  # what the ftcontrol script imports
+cli._start_recorder(["run"])  # what `ftcontrol run` does first: start the recording helper
 from ftcontrol.sim.scenario import default_scenario_path, load_scenario
 from ftcontrol.sim.simulation import build_simulation
 
@@ -118,8 +142,9 @@ build_simulation(load_scenario(default_scenario_path())).run(progress=stop)
 
 def startup(repeats: int) -> dict[str, Any]:
     """Seconds from starting a fresh interpreter (as the ``ftcontrol`` script does) until the
-    first control step of the default scenario has run: import, scenario load, build
-    (model, kinematics, start configuration, controller) and one control step."""
+    first control step of the default scenario has run: import, the recording helper's start
+    (as ``ftcontrol run`` does; it gets ready on the other core meanwhile), scenario load,
+    build (model, kinematics, start configuration, controller) and one control step."""
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     ts: list[float] = []
     for _ in range(repeats):

@@ -28,69 +28,93 @@ The names most users need are importable from the top level::
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
-from ftcontrol.control import (
-    STRATEGIES,
-    ControllerConfig,
-    FaultTolerantController,
-    Strategy,
-    StrategyContext,
-    StrategyInfo,
-    StrategyTerms,
-    applicable_strategies,
-    check_strategy,
-    get_strategy,
-    make_strategy,
-    register_strategy,
-    strategy_names,
-)
-from ftcontrol.core import (
-    ArmKinematics,
-    FaultTolerance,
-    FaultToleranceGradient,
-    Task,
-    WorstSet,
-    expected_reduced_manipulability,
-    fault_tolerance,
-    fault_tolerance_gradient,
-    load_model,
-    manipulability,
-    null_vector,
-    reduced_manipulability,
-    relative_manipulability,
-    set_reduced_manipulability,
-    set_relative_manipulability,
-    weighted_sum,
-    weighted_worst_case,
-    worst_case_set,
-)
+from ftcontrol._lazy import lazy_attributes
 from ftcontrol.errors import FtcontrolError, InputError
 
 if TYPE_CHECKING:
+    from ftcontrol.control import (
+        STRATEGIES,
+        ControllerConfig,
+        FaultTolerantController,
+        Strategy,
+        StrategyContext,
+        StrategyInfo,
+        StrategyTerms,
+        applicable_strategies,
+        check_strategy,
+        get_strategy,
+        make_strategy,
+        register_strategy,
+        strategy_names,
+    )
+    from ftcontrol.core import (
+        ArmKinematics,
+        FaultTolerance,
+        FaultToleranceGradient,
+        Task,
+        WorstSet,
+        expected_reduced_manipulability,
+        fault_tolerance,
+        fault_tolerance_gradient,
+        load_model,
+        manipulability,
+        null_vector,
+        reduced_manipulability,
+        relative_manipulability,
+        set_reduced_manipulability,
+        set_relative_manipulability,
+        weighted_sum,
+        weighted_worst_case,
+        worst_case_set,
+    )
     from ftcontrol.experiments.runner import RunResult, run_scenario
     from ftcontrol.sim.scenario import Scenario, load_scenario
 
 __version__ = "0.1.0"
 
-_LAZY = {
-    # imported on first use: the simulation and the writers pull in MuJoCo rendering and Rerun
+_LAZY: dict[str, str] = {
+    # imported on first use (ftcontrol._lazy): the controller, MuJoCo and the solvers are
+    # not loaded by ``import ftcontrol`` itself
+    "STRATEGIES": "ftcontrol.control",
+    "ControllerConfig": "ftcontrol.control",
+    "FaultTolerantController": "ftcontrol.control",
+    "Strategy": "ftcontrol.control",
+    "StrategyContext": "ftcontrol.control",
+    "StrategyInfo": "ftcontrol.control",
+    "StrategyTerms": "ftcontrol.control",
+    "applicable_strategies": "ftcontrol.control",
+    "check_strategy": "ftcontrol.control",
+    "get_strategy": "ftcontrol.control",
+    "make_strategy": "ftcontrol.control",
+    "register_strategy": "ftcontrol.control",
+    "strategy_names": "ftcontrol.control",
+    "ArmKinematics": "ftcontrol.core",
+    "FaultTolerance": "ftcontrol.core",
+    "FaultToleranceGradient": "ftcontrol.core",
+    "Task": "ftcontrol.core",
+    "WorstSet": "ftcontrol.core",
+    "expected_reduced_manipulability": "ftcontrol.core",
+    "fault_tolerance": "ftcontrol.core",
+    "fault_tolerance_gradient": "ftcontrol.core",
+    "load_model": "ftcontrol.core",
+    "manipulability": "ftcontrol.core",
+    "null_vector": "ftcontrol.core",
+    "reduced_manipulability": "ftcontrol.core",
+    "relative_manipulability": "ftcontrol.core",
+    "set_reduced_manipulability": "ftcontrol.core",
+    "set_relative_manipulability": "ftcontrol.core",
+    "weighted_sum": "ftcontrol.core",
+    "weighted_worst_case": "ftcontrol.core",
+    "worst_case_set": "ftcontrol.core",
     "Scenario": "ftcontrol.sim.scenario",
     "load_scenario": "ftcontrol.sim.scenario",
     "RunResult": "ftcontrol.experiments.runner",
     "run_scenario": "ftcontrol.experiments.runner",
 }
 
-
-def __getattr__(name: str) -> Any:
-    if name in _LAZY:
-        import importlib
-
-        value = getattr(importlib.import_module(_LAZY[name]), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module 'ftcontrol' has no attribute {name!r}")
-
+__getattr__, __dir__ = lazy_attributes(__name__, _LAZY)
 
 __all__ = [
     "STRATEGIES",

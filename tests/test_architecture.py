@@ -16,6 +16,7 @@ LAYERS: dict[str, int] = {
     "validation": 0,
     "resources": 0,
     "memo": 0,
+    "_lazy": 0,
     "core": 1,
     "control": 2,
     "sim": 3,

@@ -7,16 +7,37 @@ Imports flow one way: ``ftcontrol.io`` may use ``core``, ``control``, ``sim`` an
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from typing import TYPE_CHECKING
 
-from ftcontrol.io.atomic import atomic_path, atomic_write_bytes, atomic_write_json, atomic_write_text
-from ftcontrol.io.dh_mjcf import dh_to_mjcf, write_dh_model
-from ftcontrol.io.dh_table import DHRow, DHTable, dh_forward, dh_transform, read_dh_table
-from ftcontrol.io.summary import SUMMARY_FORMAT, csv_value, summarize, tracking_stats
+from ftcontrol._lazy import lazy_attributes
 
-# The Rerun modules import the Rerun SDK (slow to import): loaded on first use.
+if TYPE_CHECKING:
+    from ftcontrol.io.atomic import atomic_path, atomic_write_bytes, atomic_write_json, atomic_write_text
+    from ftcontrol.io.dh_mjcf import dh_to_mjcf, write_dh_model
+    from ftcontrol.io.dh_table import DHRow, DHTable, dh_forward, dh_transform, read_dh_table
+    from ftcontrol.io.summary import SUMMARY_FORMAT, csv_value, summarize, tracking_stats
+    from ftcontrol.io.rerun_log import APPLICATION_ID, ENTITY_PATHS, spawn_viewer, write_recording
+    from ftcontrol.io.blueprint import TIMELINE, make_blueprint
+    from ftcontrol.io.rerun_read import TextLogEntry, read_series, read_text_log, read_text_log_entries
+
+# imported on first use (ftcontrol._lazy): the Rerun modules import the Rerun SDK, the DH
+# builder MuJoCo, the summaries the simulation
 _LAZY: dict[str, str] = {
+    "atomic_path": "ftcontrol.io.atomic",
+    "atomic_write_bytes": "ftcontrol.io.atomic",
+    "atomic_write_json": "ftcontrol.io.atomic",
+    "atomic_write_text": "ftcontrol.io.atomic",
+    "dh_to_mjcf": "ftcontrol.io.dh_mjcf",
+    "write_dh_model": "ftcontrol.io.dh_mjcf",
+    "DHRow": "ftcontrol.io.dh_table",
+    "DHTable": "ftcontrol.io.dh_table",
+    "dh_forward": "ftcontrol.io.dh_table",
+    "dh_transform": "ftcontrol.io.dh_table",
+    "read_dh_table": "ftcontrol.io.dh_table",
+    "SUMMARY_FORMAT": "ftcontrol.io.summary",
+    "csv_value": "ftcontrol.io.summary",
+    "summarize": "ftcontrol.io.summary",
+    "tracking_stats": "ftcontrol.io.summary",
     "APPLICATION_ID": "ftcontrol.io.rerun_log",
     "ENTITY_PATHS": "ftcontrol.io.rerun_log",
     "spawn_viewer": "ftcontrol.io.rerun_log",
@@ -29,11 +50,7 @@ _LAZY: dict[str, str] = {
     "read_text_log_entries": "ftcontrol.io.rerun_read",
 }
 
-
-def __getattr__(name: str) -> Any:
-    if name in _LAZY:
-        return getattr(importlib.import_module(_LAZY[name]), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__, __dir__ = lazy_attributes(__name__, _LAZY)
 
 __all__ = [
     "APPLICATION_ID",

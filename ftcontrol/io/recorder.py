@@ -9,14 +9,18 @@ the run (copied into memory both processes map, :mod:`ftcontrol.io.shared_rows`;
 the pipe where there is none), and it runs the same :class:`~ftcontrol.io.rerun_stream.RecordingStreamer` with
 them on the machine's other core while the run goes on, so that after the run only its
 last rows, the closing properties and the file's footer remain to be written. The file is
-the same as the one written in-process (``tests/io/test_recorder.py``).
+the same as the one written in-process (``tests/io/test_recorder.py``). The helper's own
+side is :mod:`ftcontrol.io.recorder_helper`.
 
 One helper per process (:func:`recorder`), started by the first run that asks for it and
 reused by the runs after it, ended when the process exits. Starting it takes about a
-second (its own imports), so with ``recorder="auto"`` (see
-:func:`~ftcontrol.experiments.runner.run_scenario`) a run uses it only once it is ready and
+second: its imports (then it says ``ready``: it takes a recording) and loading its compiled
+pose replay (then ``warm``). With ``recorder="auto"`` (see
+:func:`~ftcontrol.experiments.runner.run_scenario`) a run uses it only once it is warm and
 records in-process before: a process running several logged runs (``ftcontrol compare``, a
-notebook, the benchmarks) gains from the second or third run on.
+notebook, the benchmarks) gains from the second or third run on. ``ftcontrol run`` starts
+it first thing and records there (``recorder="process"``: once it is ready), so that the
+helper starts while the command imports the simulation and builds the run.
 
 Signals and crashes: the helper runs in a session of its own, so that a Ctrl-C or a
 terminal's hang-up reaches only the simulating process, which decides what it means (an
@@ -32,24 +36,23 @@ from __future__ import annotations
 import atexit
 import os
 import pickle
-import signal
 import socket
 import subprocess
 import sys
 import threading
 import time
-import traceback
 from multiprocessing.connection import Connection
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ftcontrol.io.rerun_flush import FILE_FLUSH_TIMEOUT, FLUSH_POLL, RecordingWriteError, release_recordings
-from ftcontrol.io.shared_rows import RowBuffer, RowView
+from ftcontrol.io.rerun_flush import FILE_FLUSH_TIMEOUT, FLUSH_POLL, RecordingWriteError
+from ftcontrol.io.shared_rows import RowBuffer
 from ftcontrol.sim.trace import RunTrace
 
-__all__ = ["CHUNK_WALL", "READY_TIMEOUT", "Recorder", "RecorderError", "RemoteStreamer", "recorder", "remote_streamer"]
+__all__ = ["CHUNK_WALL", "READY_TIMEOUT", "Recorder", "RecorderError", "RemoteStreamer", "recorder", "remote_streamer",
+           "starting"]
 
 CHUNK_WALL = 0.05
 """Wall-clock seconds between two sends of rows to the helper (the runner's default chunk
@@ -77,7 +80,7 @@ class Recorder:
         fds = (theirs.fileno(),) if self.rows is None else (theirs.fileno(), self.rows.fd)
         try:
             self.proc = subprocess.Popen(
-                [sys.executable, "-m", "ftcontrol.io.recorder", *map(str, fds)], pass_fds=fds,
+                [sys.executable, "-m", "ftcontrol.io.recorder_helper", *map(str, fds)], pass_fds=fds,
                 stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, env=env, start_new_session=True)
         except BaseException:
             if self.rows is not None:
@@ -87,19 +90,22 @@ class Recorder:
             theirs.close()
         self.conn = Connection(ours.detach())
         self.pid = os.getpid()
-        self.ready = False
+        self.ready = False  # it has said "ready": it takes a recording
+        self.warm = False  # it has said "warm" too: its compiled pose replay is loaded
         self.busy = False  # a recording is open in the helper (sent "open", no "done" read yet)
 
     def alive(self) -> bool:
         return self.proc.poll() is None
 
-    def poll_ready(self, timeout: float = 0.0) -> bool:
-        """Whether the helper has started (waiting up to ``timeout`` seconds for it)."""
+    def poll_ready(self, timeout: float = 0.0, *, warm: bool = False) -> bool:
+        """Whether the helper has started (its imports done: it takes a recording) and, with
+        ``warm``, has loaded its compiled pose replay too (a recording's first chunk then
+        waits for nothing); waiting up to ``timeout`` seconds for it."""
         deadline = time.monotonic() + timeout
-        while not self.ready and self.alive():
+        while not (self.ready and (self.warm or not warm)) and self.alive():
             try:
                 if self.conn.poll(max(0.0, min(0.5, deadline - time.monotonic()))):
-                    self.ready = self.conn.recv() == ("ready",)
+                    self.note(self.conn.recv())
                     continue
             except (EOFError, OSError):  # it closed its end: it is ending
                 try:
@@ -110,7 +116,14 @@ class Recorder:
                 return False
             if time.monotonic() >= deadline:
                 break
-        return self.ready and self.alive()
+        return self.ready and (self.warm or not warm) and self.alive()
+
+    def note(self, msg: tuple[Any, ...]) -> None:
+        """Take the helper's ``ready`` (started) or ``warm`` (replay loaded) message."""
+        if msg == ("ready",):
+            self.ready = True
+        elif msg == ("warm",):
+            self.ready = self.warm = True
 
     def stop(self) -> None:
         """Close the pipe (a helper with a recording open completes it, as incomplete, and
@@ -131,10 +144,10 @@ _LOCK = threading.RLock()
 _GAVE_UP: set[int] = set()  # processes whose helper died before it was ready (or could not start)
 
 
-def recorder(*, start: bool = True, wait: bool = False) -> Recorder | None:
-    """This process's helper if it is ready and not recording (None otherwise); ``start``:
-    start one if there is none (or it died); ``wait``: wait up to :data:`READY_TIMEOUT`
-    seconds for it to be ready. A helper made before a fork belongs to the parent: the child
+def recorder(*, start: bool = True, wait: bool = False, warm: bool = False) -> Recorder | None:
+    """This process's helper if it is ready (and ``warm``, see :meth:`Recorder.poll_ready`)
+    and not recording (None otherwise); ``start``: start one if there is none (or it died);
+    ``wait``: wait up to :data:`READY_TIMEOUT` seconds for it to be so. A helper made before a fork belongs to the parent: the child
     starts its own. A helper that dies before it is ready is not started again in this
     process. None on Windows (no helper there: runs record in-process)."""
     global _RECORDER
@@ -156,10 +169,16 @@ def recorder(*, start: bool = True, wait: bool = False) -> Recorder | None:
                 return None
         if rec is None or rec.busy:
             return None
-        if rec.poll_ready(READY_TIMEOUT if wait else 0.0):
+        if rec.poll_ready(READY_TIMEOUT if wait else 0.0, warm=warm):
             return rec
         _give_up_if_dead(rec)
         return None
+
+
+def starting() -> bool:
+    """Whether this process has a helper that is alive (ready or still starting)."""
+    rec = _RECORDER
+    return rec is not None and rec.pid == os.getpid() and rec.alive()
 
 
 def _give_up_if_dead(rec: Recorder) -> None:
@@ -171,10 +190,10 @@ def _give_up_if_dead(rec: Recorder) -> None:
 
 def remote_streamer(path: Path, *, wait: bool = False, **kwargs: Any) -> RemoteStreamer | None:
     """A :class:`RemoteStreamer` for ``path`` on this process's helper (started if need be;
-    ``wait``: for it to be ready), or None if it is not ready or is recording another run
-    (the caller records in-process)."""
+    ``wait``: for it to be ready, else it must be warm already), or None if it is not or is
+    recording another run (the caller records in-process)."""
     with _LOCK:
-        rec = recorder(wait=wait)
+        rec = recorder(wait=wait, warm=not wait)
         return None if rec is None else RemoteStreamer(rec, path, **kwargs)
 
 
@@ -223,7 +242,8 @@ class RemoteStreamer:
         return RecordingWriteError(f"cannot write the recording {self.path}: its recording process {how}")
 
     def _take(self, msg: tuple[Any, ...]) -> None:
-        """Keep the first error the helper reported."""
+        """Keep the first error the helper reported (and note its ``warm``)."""
+        self._rec.note(msg)
         if msg[0] in ("error", "done") and msg[1] is not None and self._error is None:
             kind, text = msg[1]
             self._error = RecordingWriteError(text) if kind == "write" else RecorderError(text)
@@ -289,147 +309,3 @@ class RemoteStreamer:
         self._send(("close",))
         self._finishing = True
         self.wait()
-
-
-# ---------------------------------------------------------------------- the helper's side
-_ARMS: dict[Any, tuple[Any, Any]] = {}  # the helper's arms, by what rebuilds them
-
-
-def _arm(arm: tuple[Any, ...]) -> tuple[Any, Any]:
-    from ftcontrol.core.kinematics import ArmKinematics
-
-    if arm not in _ARMS:
-        if len(_ARMS) >= 8:
-            _ARMS.clear()
-        model = pickle.loads(arm[0])
-        _ARMS[arm] = (model, ArmKinematics(model, arm[1], arm[2], arm[3], arm[4]))
-    return _ARMS[arm]
-
-
-def _error(exc: BaseException) -> tuple[str, str]:
-    if isinstance(exc, RecordingWriteError):
-        return ("write", str(exc))
-    return ("other", "the recording process failed:\n" + "".join(traceback.format_exception(exc)).rstrip())
-
-
-class _Helper:
-    """The helper's state: the recording open (its streamer and its copy of the trace), and
-    the first error it raised (reported at once, and again with the ``done``)."""
-
-    def __init__(self, conn: Connection, shared: RowView | None = None) -> None:
-        self.conn, self.shared = conn, shared
-        self.streamer: Any = None
-        self.trace: Any = None
-        self.error: tuple[str, str] | None = None
-
-    def handle(self, msg: tuple[Any, ...]) -> None:
-        kind = msg[0]
-        try:
-            if kind == "open":
-                self.streamer, self.error = None, None
-                try:
-                    self.open(*msg[1:])
-                except OSError as exc:  # the file cannot be made (its folder, a permission)
-                    raise RecordingWriteError(f"cannot write the recording {msg[1]}: {exc.strerror or exc}") from None
-            elif kind == "rows" and self.error is None:
-                self.rows(*msg[1:])
-            elif kind == "finish":
-                self.end(lambda st: st.finish(complete=msg[1], steps=msg[2]))
-            elif kind == "close":
-                self.end(lambda st: st.close())
-        except Exception as exc:
-            if self.error is None:
-                self.error = _error(exc)
-                self.conn.send(("error", self.error))
-
-    def open(self, path: str, kwargs: dict[str, Any], arm: tuple[Any, ...], shared: tuple[int, int] | None) -> None:
-        from ftcontrol.io.rerun_stream import RecordingStreamer
-
-        model, kin = _arm(arm)
-        names = tuple(kin.joint_names)
-        if shared is not None and self.shared is not None:  # the rows the simulating process writes
-            self.trace = self.shared.trace(names, *shared)
-        else:
-            self.trace = RunTrace.allocate(names, max(int(kwargs.get("expected_steps", 0)), 0) + 1)
-        self.streamer = RecordingStreamer(Path(path), model=model, kinematics=kin, **kwargs)
-        self.streamer.defer_release = True
-
-    def rows(self, start: int, stop: int, arrays: dict[str, Any] | None, events: list[Any], flush: bool) -> None:
-        """Rows ``[start, stop)``: in ``arrays``, or (None) in the shared memory already."""
-        tr = self.trace
-        if stop > tr.t.shape[0]:  # more steps than announced: grow (filled as allocated; a copy of shared rows)
-            more = RunTrace.allocate(tr.joint_names, stop - tr.t.shape[0])
-            for name in _FIELDS:
-                setattr(tr, name, np.concatenate([getattr(tr, name), getattr(more, name)]))
-        for name, values in (arrays or {}).items():
-            getattr(tr, name)[start:stop] = values
-        tr.size, tr.failures = stop, list(events)
-        self.streamer.send(tr, start, stop, events, flush=flush)
-
-    def end(self, close: Any) -> None:
-        """Complete the file with ``close(streamer)`` (closed even after an error) and answer
-        ``done`` with the first error."""
-        streamer, self.streamer = self.streamer, None
-        try:
-            if streamer is not None:
-                close(streamer)
-        except Exception as exc:
-            self.error = self.error or _error(exc)
-        if streamer is None and self.error is None:
-            self.error = ("write", "the recording was not opened")
-        self.conn.send(("done", self.error))
-        if streamer is not None:  # what nothing waits for, once answered
-            streamer.release()  # the blueprint stream, the streams of earlier runs
-            failed = streamer.failed
-            del streamer
-            if not failed:
-                release_recordings()  # and this run's, nothing refers to it now: an idle helper holds no stream
-
-    def abort(self) -> None:
-        """The simulating process went away: complete its recording as incomplete."""
-        if self.streamer is not None:
-            try:
-                self.streamer.finish(complete=False, steps=self.trace.size)
-                self.streamer.release()
-            except Exception:  # nobody left to tell
-                pass
-
-
-_WARM_XML = '<mujoco><worldbody><body><joint name="j"/><geom size=".1"/><site name="ee"/></body></worldbody></mujoco>'
-
-
-def _warm_up() -> None:
-    """The imports and the compiled pose replay (from numba's cache), before saying it is ready."""
-    import mujoco
-
-    from ftcontrol.core.kinematics import ArmKinematics
-    from ftcontrol.io.rerun_arm import replay_kinematics
-
-    model = mujoco.MjModel.from_xml_string(_WARM_XML)
-    replay_kinematics(model, ArmKinematics(model, "ee", "position"), np.zeros((2, 1)))
-
-
-def _serve(conn: Connection, rows: RowView | None) -> None:
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # only sent on purpose: a session of its own
-    import ftcontrol.io.rerun_stream  # noqa: F401
-
-    _warm_up()
-    conn.send(("ready",))
-    helper = _Helper(conn, rows)
-    while True:
-        try:
-            msg = conn.recv()
-        except (EOFError, OSError):
-            break
-        helper.handle(msg)
-    helper.abort()
-
-
-if __name__ == "__main__":
-    _conn = Connection(int(sys.argv[1]))
-    try:
-        _serve(_conn, RowView(int(sys.argv[2])) if len(sys.argv) > 2 else None)
-    finally:
-        sys.stdout.flush()
-        sys.stderr.flush()
-        os._exit(0)  # Rerun's exit handler would wait on a stream whose writer died

@@ -84,10 +84,14 @@ def eq22_null_vector(t2: float, t3: float) -> FloatArray:
 
 
 def w_bruteforce(A: FloatArray) -> float:
-    """``sqrt(det(A A^T))`` (0 when A has fewer columns than rows)."""
+    """``sqrt(det(A A^T))`` (0 when A has fewer columns than rows), computed as
+    ``|prod diag R|`` of the QR factorisation ``A^T = Q R`` (``A A^T = R^T R``): forming
+    ``A A^T`` would square the condition number, and for a nearly singular reduced Jacobian
+    (``r_i`` about 1e-5) its determinant is then off by 1e-7 relative."""
     if A.shape[1] < A.shape[0]:
         return 0.0
-    return math.sqrt(max(float(np.linalg.det(A @ A.T)), 0.0))
+    R = np.linalg.qr(A.T, mode="r")
+    return float(abs(np.prod(np.diag(R))))
 
 
 def random_orthonormal(rng: np.random.Generator, n: int, k: int) -> FloatArray:

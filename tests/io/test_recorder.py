@@ -152,7 +152,7 @@ def test_auto_records_in_process_until_the_helper_is_ready(tmp_path: Path, monke
     real = helper.Recorder
 
     class Slow(real):  # type: ignore[misc, valid-type]
-        def poll_ready(self, timeout: float = 0.0) -> bool:
+        def poll_ready(self, timeout: float = 0.0, *, warm: bool = False) -> bool:
             started.append(self.proc.pid)
             return False  # not ready yet
 

@@ -2,10 +2,10 @@
 
 Usage::
 
-    PYTHONPATH=. python benchmarks/logging_parts.py [--pairs 100] [--runs 30] [--only ablation|parts|threads]
+    PYTHONPATH=. python benchmarks/logging_parts.py [--pairs 100] [--runs 30] [--only ablation|parts|tail|threads]
         [--variants "full,separate process"]
 
-Three measurements of ``run_scenario`` on the default scenario, in this process:
+Four measurements of the default scenario's recording, in this process:
 
 * ``ablation``: interleaved rounds of an unlogged run and logged runs with parts of the
   recording left out (``full``; ``no blueprint``: neither the blueprint nor its camera;
@@ -23,6 +23,10 @@ Three measurements of ``run_scenario`` on the default scenario, in this process:
   simulating thread; the summary's computation, which overlaps the closing; the wait for
   the file at the end; the file's closing on the recording thread); each summed over its
   calls in a run (``summary_of`` runs twice: the "running" summary and the final one).
+* ``tail``: what the helper process does after a run's last step, which the run waits for
+  (:func:`tail`): the last chunk, the closing and, within it, the file's footer, over
+  ``--runs`` interleaved rounds of the full recording, one without the arm and one without
+  the blueprint.
 * ``threads``: OS threads and peak RSS after every tenth of ``--runs`` more logged runs
   (Rerun kept two streams per run before they were released).
 
@@ -214,6 +218,55 @@ def parts(sc: Any, tmp: Path, runs: int) -> dict[str, float]:
     return {name: statistics.median(t) for name, t in per_run.items()}
 
 
+TAIL_VARIANTS: dict[str, dict[str, Any]] = {"full": {}, "no arm": {"geometry": False}, "no blueprint": {}}
+
+
+def tail(sc: Any, tmp: Path, rounds: int) -> dict[str, dict[str, float]]:
+    """The helper process's closing, replayed in this process (the helper runs the same
+    streamer on rows it is handed): the default run's trace (simulated once, unlogged) goes
+    to a recording as the helper gets it, 60 % of the rows, a pause, the rest, then the
+    closing. Medians (seconds) over ``rounds`` interleaved rounds of each variant of
+    :data:`TAIL_VARIANTS` (``no blueprint``: neither the blueprint nor its camera): the last
+    chunk (``send``), the closing (``finish``: properties, marks, the flushes and the file's
+    closing) and the file's closing alone (``footer``: Rerun writes the footer)."""
+    res = runner.run_scenario(sc, out_dir=None, log=False)
+    sim, rec = res.simulation, res.record
+    cut = rec.size * 6 // 10
+    early = [e for e in rec.failures if e.time <= rec.t[cut - 1]]
+    args = dict(model=sim.model, model_path=sim.scenario.model_path, kinematics=sim.kinematics, recording_name="tail",
+                target_path_points=sim.path.positions(400), expected_steps=sim.control_steps)
+    footer: list[float] = []
+    close = rerun_flush.RecordingSink.close
+
+    def timed_close(self: Any, *a: Any, **k: Any) -> None:
+        t0 = time.perf_counter()
+        close(self, *a, **k)
+        footer.append(time.perf_counter() - t0)
+
+    names = list(TAIL_VARIANTS)
+    times: dict[str, dict[str, list[float]]] = {v: {"send": [], "finish": [], "footer": []} for v in names}
+    with _patched(rerun_flush.RecordingSink, close=timed_close):
+        for k in range(rounds + 2):  # two rounds of warm-up
+            for v in names if k % 2 == 0 else names[::-1]:
+                st = Streamer(tmp / f"tail-{k}-{v}.rrd", **args, **TAIL_VARIANTS[v])
+                st.defer_release = True
+                if v == "no blueprint":
+                    st._send_view = lambda: None
+                st.send(rec, 0, cut, early)
+                time.sleep(0.02)  # the helper waits for the run's end
+                t0 = time.perf_counter()
+                st.send(rec, cut, rec.size, rec.failures)
+                t1 = time.perf_counter()
+                footer.clear()
+                st.finish(complete=True, steps=rec.size)
+                t2 = time.perf_counter()
+                st.release()
+                if k >= 2:
+                    for name, t in (("send", t1 - t0), ("finish", t2 - t1), ("footer", footer[0])):
+                        times[v][name].append(t)
+    return {v: {name: statistics.median(t) for name, t in d.items()} for v, d in times.items()}
+
+
 def threads(sc: Any, tmp: Path, runs: int) -> list[dict[str, int]]:
     """OS threads and peak RSS (MB) after every tenth of ``runs`` logged runs."""
     out = []
@@ -229,7 +282,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--pairs", type=int, default=100, help="interleaved rounds of the ablation (default 100)")
     ap.add_argument("--runs", type=int, default=30, help="logged runs timed part by part, and for the threads")
-    ap.add_argument("--only", choices=("ablation", "parts", "threads"), help="one of the three measurements")
+    ap.add_argument("--only", choices=("ablation", "parts", "tail", "threads"), help="one of the four measurements")
     ap.add_argument("--variants", help="comma-separated ablation variants (default: all but the separate process): " + ", ".join(VARIANTS))
     args = ap.parse_args()
     sc = load_scenario(default_scenario_path())
@@ -249,6 +302,11 @@ def main() -> None:
             print(f"parts of a logged run, medians over {args.runs} runs")
             for name, t in parts(sc, Path(tmp), args.runs).items():
                 print(f"  {name:20s} {t * 1e3:6.2f} ms")
+        if args.only in (None, "tail"):
+            print(f"the helper's closing replayed in this process, medians over {args.runs} interleaved rounds")
+            for v, r in tail(sc, Path(tmp), args.runs).items():
+                print(f"  {v:14s} last chunk {r['send'] * 1e3:5.2f} ms, closing {r['finish'] * 1e3:5.2f} ms "
+                      f"(of which the file's footer {r['footer'] * 1e3:5.2f} ms)")
         if args.only in (None, "threads") and os.path.isdir("/proc/self/task"):
             print("threads and peak RSS after logged runs")
             for row in threads(sc, Path(tmp), args.runs):

@@ -321,9 +321,7 @@ def test_run_starts_the_recording_helper_first(argv: list[str], starts: bool, mo
     calls: list[int] = []
     monkeypatch.setattr(helper, "recorder", lambda **k: calls.append(1))
     monkeypatch.setattr(helper, "starting", lambda: True)
-    cli._RUN_RECORDER[0] = "thread"
-    cli._start_recorder(argv)
-    assert (calls == [1]) is starts and cli._RUN_RECORDER[0] == ("process" if starts else "thread")
+    assert cli._start_recorder(argv) == ("process" if starts else "thread") and (calls == [1]) is starts
 
 
 def test_a_logged_run_is_recorded_by_the_helper(tmp_path: Path, capsys: pytest.CaptureFixture[str],

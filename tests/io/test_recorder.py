@@ -76,6 +76,19 @@ def _trace_points(ents: dict[str, dict[str, list]]) -> np.ndarray:
     return np.unique(np.asarray(pts, dtype=np.float32).reshape(-1, 3), axis=0)
 
 
+def _same_recording(a_path: Path, b_path: Path) -> None:
+    """Every entity's data equal (the start time, when each recording started, aside; the
+    trace as points)."""
+    a, b = _entities(a_path), _entities(b_path)
+    assert set(a) == set(b)
+    for d in (a, b):
+        assert d["__properties"].pop("static RecordingInfo:start_time")
+    for entity in b:
+        if entity != TRACE:
+            assert a[entity] == b[entity], entity
+    np.testing.assert_array_equal(_trace_points(a), _trace_points(b))
+
+
 @pytest.fixture(scope="module")
 def iiwa_runs(tmp_path_factory: pytest.TempPathFactory) -> tuple[object, object]:
     """The default scenario (the iiwa, a pose task, a locked joint) recorded both ways."""
@@ -88,15 +101,9 @@ def iiwa_runs(tmp_path_factory: pytest.TempPathFactory) -> tuple[object, object]
 
 def test_the_helper_writes_the_recording_made_in_process(iiwa_runs) -> None:
     remote, local = iiwa_runs
-    a, b = _entities(remote.rrd_path), _entities(local.rrd_path)
-    assert set(a) == set(b) and TRACE in a
-    assert any(e.startswith("world/arm/bodies/") for e in a) and "world/failures/j3" in a
-    for d in (a, b):
-        assert d["__properties"].pop("static RecordingInfo:start_time")  # when each recording started
-    for entity in b:
-        if entity != TRACE:
-            assert a[entity] == b[entity], entity
-    np.testing.assert_array_equal(_trace_points(a), _trace_points(b))
+    a = _entities(remote.rrd_path)
+    assert TRACE in a and any(e.startswith("world/arm/bodies/") for e in a) and "world/failures/j3" in a
+    _same_recording(remote.rrd_path, local.rrd_path)
     timing = ("wall_time", "realtime_factor")
     assert {k: v for k, v in remote.summary.items() if k not in timing} == {k: v for k, v in local.summary.items()
                                                                               if k not in timing}
@@ -344,18 +351,6 @@ def test_recordings_write_nothing_outside_the_output_folder(tmp_path: Path) -> N
     for run in ("thread", "process"):
         assert sorted(p.name for p in (out / run).iterdir()) == ["run.rrd", "summary.json"]
         assert read_series(out / run / "run.rrd", "measures/w")[0].size > 0
-
-
-def _same_recording(a_path: Path, b_path: Path) -> None:
-    """Every entity's data equal (the start time aside; the trace as points)."""
-    a, b = _entities(a_path), _entities(b_path)
-    assert set(a) == set(b)
-    for d in (a, b):
-        assert d["__properties"].pop("static RecordingInfo:start_time")
-    for entity in b:
-        if entity != TRACE:
-            assert a[entity] == b[entity], entity
-    np.testing.assert_array_equal(_trace_points(a), _trace_points(b))
 
 
 def test_rows_past_the_announced_steps_go_through_the_pipe(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:

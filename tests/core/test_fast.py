@@ -4,6 +4,8 @@ models, on random configurations and on random serial chains."""
 
 from __future__ import annotations
 
+import zlib
+
 import mujoco
 import numpy as np
 import pytest
@@ -85,7 +87,12 @@ def _check_gradient(J: np.ndarray, H: np.ndarray) -> None:
 def test_shipped_models_random_configurations(model_name: str, task: str) -> None:
     model = load_model(MODELS / model_name)
     kin = ArmKinematics(model, _site(model), task)
-    rng = np.random.default_rng(hash((model_name, task)) % 2**32)
+    # a fixed seed per case (``hash`` of strings changes with every interpreter): about 1 in
+    # 3000 random iiwa configurations puts a joint's r_i within rounding of 0 (1e-13, the
+    # elbow is structurally intolerant under the pose task) at a condition number above 2e4,
+    # where r_i's gradient is a subgradient whose sign rounding picks, and the two paths
+    # then differ by up to 4e-11 relative
+    rng = np.random.default_rng(zlib.crc32(f"{model_name}:{task}".encode()))
     lo = np.where(np.isfinite(kin.range[:, 0]), kin.range[:, 0], -np.pi)
     hi = np.where(np.isfinite(kin.range[:, 1]), kin.range[:, 1], np.pi)
     for _ in range(40):

@@ -351,7 +351,8 @@ def _start_recorder(argv: Sequence[str]) -> str:
         return "thread"
     from ftcontrol.io import recorder as helper
 
-    return "process" if helper.recorder() is not None or helper.starting() else "thread"
+    helper.recorder()  # starts it (it returns the helper only once ready, which it is not yet)
+    return "process" if helper.starting() else "thread"
 
 
 def main(argv: Sequence[str] | None = None) -> int:

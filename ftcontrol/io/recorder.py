@@ -221,13 +221,14 @@ class RemoteStreamer:
         self._error: BaseException | None = None
         kin = kinematics
         arm = (pickle.dumps(model), kin.site_name, kin.task, kin.scale, tuple(kin.joint_names))
-        # rows [0, capacity) go through the shared memory, any beyond (more steps than
+        # the helper's trace holds rows [0, capacity); they go through the shared memory (its
+        # size in bytes sent with them; None: through the pipe), any beyond (more steps than
         # announced) through the pipe
         self._capacity = max(int(kwargs.get("expected_steps", 0)), 0) + 1
         self._shared = None if rec.rows is None else rec.rows.trace(tuple(kin.joint_names), self._capacity)
-        shared = None if self._shared is None or rec.rows is None else (self._capacity, rec.rows.size)
+        shared_size = None if self._shared is None or rec.rows is None else rec.rows.size
         rec.busy = True
-        self._send(("open", str(self.path), kwargs, arm, shared))
+        self._send(("open", str(self.path), kwargs, arm, self._capacity, shared_size))
 
     def _send(self, msg: tuple[Any, ...]) -> None:
         try:

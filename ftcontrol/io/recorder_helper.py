@@ -76,15 +76,19 @@ class _Helper:
                 self.error = _error(exc)
                 self.conn.send(("error", self.error))
 
-    def open(self, path: str, kwargs: dict[str, Any], arm: tuple[Any, ...], shared: tuple[int, int] | None) -> None:
+    def open(self, path: str, kwargs: dict[str, Any], arm: tuple[Any, ...], capacity: int,
+             shared_size: int | None) -> None:
+        """A recording of the arm ``arm`` at ``path``; its trace holds ``capacity`` rows, in the
+        shared memory the simulating process writes (``shared_size``: its bytes now) or, with
+        None, sent through the pipe."""
         from ftcontrol.io.rerun_stream import RecordingStreamer
 
         model, kin = _arm(arm)
         names = tuple(kin.joint_names)
-        if shared is not None and self.shared is not None:  # the rows the simulating process writes
-            self.trace = self.shared.trace(names, *shared)
+        if shared_size is not None and self.shared is not None:
+            self.trace = self.shared.trace(names, capacity, shared_size)
         else:
-            self.trace = RunTrace.allocate(names, max(int(kwargs.get("expected_steps", 0)), 0) + 1)
+            self.trace = RunTrace.allocate(names, capacity)
         self.streamer = RecordingStreamer(Path(path), model=model, kinematics=kin, **kwargs)
         self.streamer.defer_release = True
 

@@ -1,6 +1,6 @@
 """The end-effector trace of a recording: short line strips over ``sim_time`` on one entity,
 :data:`TRACE_ENTITY`, which the blueprint's 3D view draws from the start of the run up to
-the time cursor (a visible time range on that entity, :data:`TRACE_TIME_RANGE`), so that
+the time cursor (a visible time range on that entity, :func:`trace_time_range`), so that
 the trace grows with the cursor while each row sends only its own piece of it: the run's
 data is ``O(T)``.
 

@@ -14,11 +14,29 @@ from typing import TYPE_CHECKING
 from ftcontrol._lazy import lazy_attributes
 
 if TYPE_CHECKING:
-    from ftcontrol.sim.path_specs import PATH_TYPES, CircleSpec, FigureEightSpec, HoldSpec, LineSpec, PathSpec, Waypoint, WaypointsSpec, make_path
+    from ftcontrol.sim.path_specs import (
+        PATH_TYPES,
+        CircleSpec,
+        FigureEightSpec,
+        HoldSpec,
+        LineSpec,
+        PathSpec,
+        Waypoint,
+        WaypointsSpec,
+        make_path,
+    )
     from ftcontrol.sim.scenario import Scenario, load_scenario, scenario_from_dict
     from ftcontrol.sim.simulation import FailureSpec, Simulation, build_simulation
     from ftcontrol.sim.trace import FailureEvent, RunTrace
-    from ftcontrol.sim.trajectories import CirclePath, FigureEightPath, HoldPath, LinePath, Path, PathSample, WaypointPath
+    from ftcontrol.sim.trajectories import (
+        CirclePath,
+        FigureEightPath,
+        HoldPath,
+        LinePath,
+        Path,
+        PathSample,
+        WaypointPath,
+    )
 
 _LAZY: dict[str, str] = {  # imported on first use (ftcontrol._lazy)
     "PATH_TYPES": "ftcontrol.sim.path_specs",

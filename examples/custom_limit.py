@@ -4,8 +4,9 @@ Run: ``python examples/custom_limit.py [OUT_DIR]``. The planar 3R holding its en
 spends its redundancy on self-motion at up to ~0.5 rad/s. First a shipped limit type,
 declared as a scenario's ``[[limits]]`` table would be (``type = "joint-velocity"``,
 ``max = 0.05`` rad/s), given to :func:`ftcontrol.run_scenario`: every commanded speed stays
-within 0.05 rad/s, and ``summary.json``'s ``max_joint_speed`` (measured in the physics) shows
-the joints following it (to within the servo's transient when the self-motion starts). Then a limit type of our own, registered with
+within 0.05 rad/s, and so does every joint's speed in the physics (``summary.json``'s
+``max_joint_speed``, to within 1e-4 relative: the joint damping the servo does not
+compensate). Then a limit type of our own, registered with
 :func:`ftcontrol.control.limits.register_limit`: ``min-sum`` keeps ``q_2 + q_3 >= 0.3`` rad with
 one row ``G qdot <= h`` (mink's velocity-damper form, ``-(qdot_2 + qdot_3) <= gain
 (q_2 + q_3 - 0.3) / dt``). Relative-maximin alone drives ``q_2 + q_3`` to 0 (the optimum
@@ -65,6 +66,7 @@ def main(out: Path) -> None:
     print("capped run: max commanded speed", f"{np.abs(capped.record.qdot_cmd).max():.3f} rad/s,",
           "max_joint_speed (physics)", [round(x, 3) for x in summary["max_joint_speed"]])
     print("joint-velocity cap holds on every command:", bool(np.abs(capped.record.qdot_cmd).max() <= 0.05 + 1e-9))
+    print("joint-velocity cap holds in the physics:", max(summary["max_joint_speed"]) <= 0.05 * (1 + 1e-4))
     kept = ftcontrol.run_scenario(scenario, log=False, limits=[{"type": "min-sum", "joints": ["j2", "j3"], "min": 0.3}])
     q_free, q_kept = free.record.q, kept.record.q
     print(f"free run: final q2 + q3 = {q_free[-1, 1] + q_free[-1, 2]:.3f} rad, final min r {free.record.min_r[-1]:.3f}")

@@ -21,6 +21,7 @@ EXPECTED = {
     "run_scenario.py": ["planar3r-hold: strategy relative-maximin, task completed: True", "summary.json has"],
     "custom_strategy.py": ["climb-r1", "climb-r1 ends with a higher r_1 than min-norm: True", "min_r.png"],
     "custom_limit.py": ["joint-velocity cap holds on every command: True", "max_joint_speed (physics)",
+                        "joint-velocity cap holds in the physics: True",
                         "min-sum holds q2 + q3 >= 0.3: True"],
     "small_campaign.py": ["8 cells", "3 failure cells", "report.md"],
     "read_recording.py": ["same values as the run's trace: True", "event: joint j1 locked",

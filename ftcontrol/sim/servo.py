@@ -2,15 +2,30 @@
 compiled kernel and its plain numpy reference (tested equal, bit for bit).
 
 Substep ``s`` (``0 <= s < substeps``, timestep ``h``) of a control period whose commanded
-velocity ramps from ``prev`` to ``prev + accel substeps h`` (first-order hold):
+velocity ramps from ``prev`` to ``prev + accel substeps h`` (first-order hold), from the state
+``(q, qdot)`` at the substep's start ``t_s``:
 
-* ``v_mid = prev + accel (s + 1/2) h`` and ``v_end = prev + accel (s + 1) h`` (rad/s);
-* ``q_ref += v_mid h``, then clipped to ``q +- MAX_REFERENCE_LEAD`` (anti-windup) and to the
-  joint range ``[lo, hi]`` (rad);
-* the actuator input of joint ``i`` by kind: position servo ``ctrl = q_ref + ff v_end``,
-  velocity servo ``ctrl = v_end``, motor ``ctrl = kp (q_ref - q) + kd (v_end - qdot)``;
+* ``v_start = prev + accel s h`` and ``v_end = prev + accel (s + 1) h`` (rad/s): the reference
+  velocity at ``t_s`` and over the substep (MuJoCo's Euler and implicit integrators move the
+  joint by ``h qdot(t_s + h)``, and the ramp's feed-forward ``M accel`` raises ``qdot`` by
+  ``accel h`` per substep, so a joint tracking the ramp has ``qdot = v_start`` at ``t_s`` and
+  ``v_end`` after the step);
+* the reference at ``t_s``, ``x = q_ref`` clipped to ``q +- MAX_REFERENCE_LEAD`` (anti-windup)
+  and to the joint range ``[lo, hi]`` (rad), drives the force on the state at ``t_s``;
+* the actuator input of joint ``i`` by kind: position servo ``ctrl = x + ff v_end`` (force
+  ``kp (ctrl - q) - kv qdot(t_s + h)``, the velocity term implicit), velocity servo
+  ``ctrl = v_end``, motor ``ctrl = kp (x - q) + kd (v_start - qdot)`` (explicit);
+* ``q_ref = x + v_end h``: the reference at ``t_s + h``;
 * ``qfrc_applied = (qfrc_bias + tau_arm) powered`` on the arm's dofs (gravity and Coriolis
   compensation plus the ramp's inertial torque; 0 for a free-swinging joint).
+
+A joint on its reference therefore stays on it (``q = q_ref``, ``qdot = v_start`` at every
+substep, up to the uncompensated passive forces and the inertia frozen at the period's
+start): a constant commanded velocity is tracked with no lead or lag, and a ramp from rest
+never overshoots its command. (Until 2026-12 the reference was advanced by ``v_mid h`` before
+the force was computed against the start-of-substep ``q``, so ``q`` ran one substep, ``v h``,
+ahead of it in steady state, and reaching that from rest overshot the command by 8 % on
+planar3r_hold under a 0.05 rad/s cap.)
 
 See :mod:`ftcontrol.sim.simulation` for the model of the low-level controller.
 
@@ -81,25 +96,24 @@ class ServoBuffers:
 @njit(cache=True, nogil=True)
 def _substep(s, h, prev, accel, q_ref, lead, kp, kd, tau_arm, powered,  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
              qpos, qvel, ctrl, qfrc_applied, qfrc_bias, qpos_ids, dof_ids, lo, hi, kind, act_ids, ff):
-    fm = (s + 0.5) * h
+    fs = s * h
     fe = (s + 1) * h
     for i in range(q_ref.shape[0]):
-        v_mid = prev[i] + accel[i] * fm
+        v_start = prev[i] + accel[i] * fs
         v_end = prev[i] + accel[i] * fe
-        x = q_ref[i] + v_mid * h
         qm = qpos[qpos_ids[i]]
-        x = min(x, qm + lead)
+        x = min(q_ref[i], qm + lead)
         x = max(x, qm - lead)
         x = min(x, hi[i])
         x = max(x, lo[i])
-        q_ref[i] = x
         k = kind[i]
         if k == 0:
             ctrl[act_ids[i]] = x + ff[i] * v_end
         elif k == 1:
             ctrl[act_ids[i]] = v_end
         else:
-            ctrl[act_ids[i]] = kp * (x - qm) + kd * (v_end - qvel[dof_ids[i]])
+            ctrl[act_ids[i]] = kp * (x - qm) + kd * (v_start - qvel[dof_ids[i]])
+        q_ref[i] = x + v_end * h
         dof = dof_ids[i]
         qfrc_applied[dof] = (qfrc_bias[dof] + tau_arm[i]) * powered[i]
 
@@ -116,9 +130,8 @@ def servo_substep_reference(b: ServoBuffers, s: int, h: float, prev: FloatArray,
                             lead: float, kp: float, kd: float, tau_arm: FloatArray, powered: FloatArray) -> None:
     """:func:`servo_substep` in numpy (the reference the kernel is tested against)."""
     qpos_ids, dofs = b.qpos_ids, b.dof_ids
-    v_mid = prev + accel * ((s + 0.5) * h)
+    v_start = prev + accel * (s * h)
     v_end = prev + accel * ((s + 1) * h)
-    q_ref += v_mid * h
     qm = b.qpos[qpos_ids]
     np.minimum(q_ref, qm + lead, out=q_ref)
     np.maximum(q_ref, qm - lead, out=q_ref)
@@ -127,7 +140,8 @@ def servo_substep_reference(b: ServoBuffers, s: int, h: float, prev: FloatArray,
     pos, vel, mot = (np.flatnonzero(b.kind == k) for k in (0, 1, 2))
     b.ctrl[b.act_ids[pos]] = q_ref[pos] + b.ff[pos] * v_end[pos]
     b.ctrl[b.act_ids[vel]] = v_end[vel]
-    b.ctrl[b.act_ids[mot]] = kp * (q_ref[mot] - qm[mot]) + kd * (v_end[mot] - b.qvel[dofs[mot]])
+    b.ctrl[b.act_ids[mot]] = kp * (q_ref[mot] - qm[mot]) + kd * (v_start[mot] - b.qvel[dofs[mot]])
+    q_ref += v_end * h
     b.qfrc_applied[dofs] = (b.qfrc_bias[dofs] + tau_arm) * powered
 
 

@@ -126,14 +126,17 @@ def test_the_hessian_is_computed_only_when_asked_for(reference: bool, monkeypatc
 
 def test_a_joint_velocity_cap_holds_in_the_scenario_and_the_physics() -> None:
     """``[[limits]] type = "joint-velocity", max = 0.05``: every command within 0.05 rad/s, and
-    the physics' joint speeds (``max_joint_speed``) near it, where the uncapped run self-moves
-    at up to 0.56 rad/s."""
+    the physics' joint speeds (``max_joint_speed``) within it too, where the uncapped run
+    self-moves at up to 0.56 rad/s. The tolerance, 1e-4 relative, is what the servo does not
+    compensate (the model's joint damping, the inertia frozen over a control period): measured
+    3.3e-6 (0.0500002 rad/s on j3). The old servo, its reference a substep ahead of the state
+    the force acted on, reached 0.0542 rad/s in the first control period."""
     free = ftcontrol.run_scenario(_scenario("planar3r_hold"), log=False)
     capped = ftcontrol.run_scenario(_scenario("planar3r_hold", limits=[{"type": "joint-velocity", "max": 0.05}]), log=False)
     assert max(free.summary["max_joint_speed"]) > 0.3
     assert float(np.abs(capped.record.qdot_cmd).max()) <= 0.05 + 1e-9
     speeds = capped.summary["max_joint_speed"]
-    assert len(speeds) == 3 and max(speeds) <= 0.05 * 1.1  # the servo's transient at the first step: < 10 %
+    assert len(speeds) == 3 and max(speeds) <= 0.05 * (1 + 1e-4)
     assert capped.summary["task_completed"]
 
 

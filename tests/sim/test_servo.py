@@ -6,9 +6,12 @@ free-swinging failure). The path memo returns the path's own samples."""
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
+import mujoco
 import numpy as np
 import pytest
+from numpy.typing import NDArray
 
 from conftest import PLANAR3R, SCENARIOS
 from ftcontrol.core import fast
@@ -19,6 +22,8 @@ from ftcontrol.sim.servo import ServoBuffers, servo_substep, servo_substep_refer
 from ftcontrol.sim.simulation import build_simulation
 
 pytestmark = pytest.mark.skipif(not fast.AVAILABLE, reason="numba is not installed")
+
+FloatArray = NDArray[np.float64]
 
 TRACE_FIELDS = ("t q qdot_cmd ee_pos ee_quat target_pos target_quat pos_err ori_err r w w_reduced min_r "
                 "working locked slack at_limit").split()
@@ -59,9 +64,15 @@ def test_kernel_equals_reference_on_random_states(seed: int) -> None:
     assert qa.tobytes() == qc.tobytes()
     for name in ("ctrl", "qfrc_applied"):
         assert getattr(a, name).tobytes() == getattr(c, name).tobytes(), name
-    # the clips hold: within the lead of the measured joint and inside the range
+    # the reference that drives the force (the clipped start-of-substep one, x) is within the
+    # lead of the measured joint and inside the range; the stored one is x advanced by v_end h
     qm = b.qpos[b.qpos_ids]
-    assert np.all(qa <= np.maximum(qm + MAX_REFERENCE_LEAD, b.lo)) and np.all(qa >= b.lo) and np.all(qa <= b.hi)
+    v_end = prev + accel * ((s + 1) * h)
+    x = np.minimum(np.maximum(np.minimum(np.maximum(q_ref, qm - MAX_REFERENCE_LEAD), qm + MAX_REFERENCE_LEAD), b.lo), b.hi)
+    assert np.all(x <= np.maximum(qm + MAX_REFERENCE_LEAD, b.lo)) and np.all(x >= b.lo) and np.all(x <= b.hi)
+    np.testing.assert_array_equal(qa, x + v_end * h)
+    pos = np.flatnonzero(b.kind == 0)
+    np.testing.assert_allclose(a.ctrl[b.act_ids[pos]], x[pos] + b.ff[pos] * v_end[pos], rtol=0, atol=1e-15)
 
 
 _MIXED_MODEL = PLANAR3R.read_text().replace(
@@ -169,3 +180,48 @@ def test_cached_arm_is_a_private_copy_and_follows_the_file(tmp_path: Path) -> No
     model.write_text(model.read_text().replace('kv="3000"', 'kv="2000"'))
     c = build_simulation(load_scenario(p))
     assert c.model.actuator_gainprm[c.actuation.act_ids[1], 0] == 2000.0
+
+
+def _drive(sim: Any, commands: list[FloatArray]) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Drive ``sim``'s arm from rest through the servo alone, one control period per command
+    (the ramp, its feed-forward ``M a`` and the substeps as the simulation runs them); returns
+    the joint positions, velocities and the servo's reference after every substep."""
+    m, d, kin, act = sim.model, sim.data, sim.kinematics, sim.actuation
+    buf = ServoBuffers.of(d, kin.qpos_ids, kin.dof_ids, kin.range, act.kind, act.act_ids, act.ff)
+    h, dofs, substeps = float(m.opt.timestep), kin.dof_ids, sim.substeps
+    mujoco.mj_forward(m, d)
+    q_ref, prev = d.qpos[kin.qpos_ids].copy(), np.zeros(len(dofs))
+    powered, qacc, tau = np.ones(len(dofs)), np.zeros(m.nv), np.zeros(m.nv)
+    qs, vs, refs = [], [], []
+    for cmd in commands:
+        accel = (cmd - prev) / (substeps * h)
+        qacc[dofs] = accel
+        mujoco.mj_mulM(m, d, tau, qacc)
+        for s in range(substeps):
+            servo_substep(buf, s, h, prev, accel, q_ref, MAX_REFERENCE_LEAD, act.kp, act.kd, tau[dofs], powered)
+            mujoco.mj_step(m, d)
+            qs.append(d.qpos[kin.qpos_ids].copy())
+            vs.append(d.qvel[dofs].copy())
+            refs.append(q_ref.copy())
+        prev = cmd
+    return np.array(qs), np.array(vs), np.array(refs)
+
+
+@pytest.mark.parametrize("arm", ["position servos", "position, velocity servo, motor"])
+def test_a_constant_commanded_velocity_is_tracked_without_lead_or_overshoot(tmp_path: Path, arm: str) -> None:
+    """From rest, command a constant joint velocity ``c`` (ramped in over the first control
+    period) for 20 periods. After every substep the joint is where the servo's reference says
+    it is, to a tenth of a substep's motion ``|c| h`` (the old servo ran a whole ``c h`` ahead);
+    its speed never exceeds ``|c|`` by more than 1e-3 (the old servo overshot by up to 12 %) and, in
+    the last ten periods, equals ``c`` to 1e-3. What remains is what the servo does not
+    compensate, the model's joint damping ``d = 0.1`` N m s/rad: a steady position error
+    ``d c / kp`` (2.5e-7 rad on a position servo, 5e-6 rad on the motor with kp = 1000) and,
+    on the velocity servo, a speed short by ``d / kv`` = 3e-5."""
+    path = SCENARIOS / "planar3r_hold.toml" if arm == "position servos" else _mixed_scenario(tmp_path, "locked")
+    sim = build_simulation(load_scenario(path))
+    c = np.array([0.03, -0.02, 0.05])
+    qs, vs, refs = _drive(sim, [c] * 20)
+    h, settled = float(sim.model.opt.timestep), 10 * sim.substeps
+    assert np.all(np.abs(qs - refs) <= 0.1 * np.abs(c) * h)  # no lead
+    assert np.all(np.abs(vs) <= np.abs(c) * (1 + 1e-3))  # no overshoot
+    np.testing.assert_allclose(vs[settled:], np.broadcast_to(c, vs[settled:].shape), rtol=1e-3, atol=0)

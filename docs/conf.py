@@ -1,12 +1,18 @@
 """Sphinx configuration of the ftcontrol documentation.
 
 Build: ``pip install -e '.[docs]' && sphinx-build -W --keep-going -b html docs docs/_build/html``.
-The scenario reference (``_generated/scenario_schema.md``) is written here at build time
-from :func:`ftcontrol.sim.schema_doc.schema_markdown`, so it always matches the schema.
+Three pages are written here at build time from the code, so they always match it:
+``_generated/scenario_schema.md`` (the scenario reference, from
+:func:`ftcontrol.sim.schema_doc.schema_markdown`), ``_generated/strategies.md`` (every
+registered strategy, from :mod:`ftcontrol.control.strategies.registry`) and
+``_generated/cli.md`` (every command's ``--help``, from :func:`ftcontrol.cli.build_parser`).
 """
 
 from __future__ import annotations
 
+import inspect
+import os
+import re
 import sys
 from pathlib import Path
 
@@ -39,12 +45,57 @@ suppress_warnings = ["myst.header"]
 html_theme = "alabaster"
 html_title = f"ftcontrol {version}"
 
-generated = Path(__file__).parent / "_generated"
-generated.mkdir(exist_ok=True)
-_text = "# Scenario files: reference\n\n" + (
+
+def strategies_markdown() -> str:
+    """A Markdown table of every registered strategy: name, the degree of redundancy
+    ``n - m`` it needs, and its objective (the first paragraph of its class docstring, or
+    the summary a factory was registered with)."""
+    from ftcontrol.control.strategies.registry import get_strategy, strategy_names
+
+    rows = ["| name | needs `n - m` | secondary objective |", "|---|---|---|"]
+    for name in strategy_names():
+        info = get_strategy(name)
+        doc = inspect.getdoc(info.cls) if info.cls is not None else None
+        text = " ".join(doc.split("\n\n", 1)[0].split()) if doc else info.summary
+        text = re.sub(r":\w+:`~?([^`]+)`", r"`\1`", text).replace("``", "`").replace("|", "\\|")
+        rows.append(f"| `{name}` | {info.min_redundancy} | {text} |")
+    return "\n".join(rows) + "\n"
+
+
+def cli_markdown() -> str:
+    """Every ``ftcontrol`` command's ``--help`` (formatted for 100 columns), in the order of
+    the parser, nested commands (``model from-dh``, ...) included."""
+    import argparse
+
+    from ftcontrol.cli import build_parser
+
+    os.environ["COLUMNS"] = "100"  # argparse wraps to the terminal width it finds here
+
+    def subparsers(p: argparse.ArgumentParser) -> list[argparse.ArgumentParser]:
+        acts = [a for a in p._actions if isinstance(a, argparse._SubParsersAction)]
+        return [sp for a in acts for sp in dict.fromkeys(a.choices.values())]
+
+    out = []
+    todo = [build_parser()]
+    while todo:
+        p = todo.pop(0)
+        children = subparsers(p)
+        if p.prog != "ftcontrol" and not children:
+            out += [f"## `{p.prog}`", "", "```text", p.format_help().rstrip(), "```", ""]
+        todo[:0] = children
+    return "\n".join(out)
+
+
+def _write(name: str, text: str) -> None:
+    target = Path(__file__).parent / "_generated" / name
+    target.parent.mkdir(exist_ok=True)
+    if not target.exists() or target.read_text() != text:
+        target.write_text(text)
+
+
+_write("scenario_schema.md", "# Scenario files: reference\n\n" + (
     "Every table and key of a scenario TOML file, generated from the pydantic schema "
     "(`ftcontrol.sim.scenario`) when these pages are built; `ftcontrol schema --markdown` prints the same.\n\n"
-) + schema_markdown()
-_target = generated / "scenario_schema.md"
-if not _target.exists() or _target.read_text() != _text:
-    _target.write_text(_text)
+) + schema_markdown())
+_write("strategies.md", strategies_markdown())
+_write("cli.md", cli_markdown())

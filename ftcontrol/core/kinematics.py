@@ -21,9 +21,10 @@ Conventions:
   plus each *limited* slide joint's largest travel ``max(|lo|, |hi|)``; an unlimited slide
   adds nothing (it has no travel to measure: limit it, or give ``scale``).
 * The kinematic Hessian is ``H[k] = dJ/dq_k``, shape ``(n, m, n)``. For a tree of hinge and
-  slide joints (``SPEC.md``): if joint ``k`` is a strict ancestor of joint ``c`` and ``k`` is a
-  hinge, ``d j_c/d q_k = [z_k x Jv_c; z_k x Jw_c]`` (a slide ancestor moves nothing that
-  ``j_c`` depends on: 0); otherwise (``k = c`` or ``k`` after ``c``)
+  slide joints (``docs/measures.md``, "The kinematic Hessian and the gradients"): if joint
+  ``k`` is a strict ancestor of joint ``c`` and ``k`` is a hinge,
+  ``d j_c/d q_k = [z_k x Jv_c; z_k x Jw_c]`` (a slide ancestor moves nothing that ``j_c``
+  depends on: 0); otherwise (``k = c`` or ``k`` after ``c``)
   ``d j_c/d q_k = [Jw_c x Jv_k; 0]`` where ``Jw_c = z_c`` for a hinge and 0 for a slide.
 """
 

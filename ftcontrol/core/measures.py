@@ -1,6 +1,6 @@
 """Local fault-tolerance measures of Roberts and Maciejewski (IEEE T-RA 12(4), 1996).
 
-Notation (see ``SPEC.md``): ``J`` is the ``m x n`` task Jacobian, ``iJ`` is ``J`` with
+Notation (as in ``docs/measures.md``): ``J`` is the ``m x n`` task Jacobian, ``iJ`` is ``J`` with
 column ``i`` removed (joint ``i`` locked), ``FJ`` is ``J`` without the columns of a set
 ``F`` of locked joints.
 

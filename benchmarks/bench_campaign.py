@@ -1,5 +1,5 @@
 """Campaign throughput (cells per second) with 1 and 2 local worker processes, the mean
-cell time of each strategy, and the README's five-strategy findings campaign.
+cell time of each strategy, and the five-strategy findings campaign (docs/performance.md).
 
 Run: ``PYTHONPATH=. python benchmarks/bench_campaign.py [--scenario S] [--workers 1,2] [--times N]
 [--strategies A,B] [--tasks N] [--task-subset K] [--per-strategy]``.
@@ -19,7 +19,7 @@ the whole campaign from its cells/s. ``--per-strategy`` (one worker) also prints
 strategy's mean cell time (the time from one row to the next, summed over the strategy's
 cells; wall-clock and this process's CPU time, which other load on a shared machine moves
 much less) and its ratio to min-norm's. Every run prints the CPU time of this process and
-its workers, and the whole campaign's CPU time shared over the workers. The findings campaign of the README on 2 workers, on
+its workers, and the whole campaign's CPU time shared over the workers. The findings campaign (docs/performance.md) on 2 workers, on
 6 of its 36 task variants::
 
     PYTHONPATH=. python benchmarks/bench_campaign.py --workers 2 --tasks 36 --task-subset 6 --times 4 \\

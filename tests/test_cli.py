@@ -282,27 +282,6 @@ def test_run_json_no_log(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> 
     assert not (tmp_path / "o2").exists()
 
 
-def test_readme_synopsis_lists_every_flag() -> None:
-    """Every long option of every command appears on that command's line of the README's
-    synopsis (the parser is the truth)."""
-    import argparse
-
-    parser = cli.build_parser()
-    readme = (ROOT / "README.md").read_text(encoding="utf-8")
-    block = readme.split("## Command line", 1)[1].split("```text", 1)[1].split("```", 1)[0]
-    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
-    for name, p in sub.choices.items():
-        lines = [ln for ln in block.splitlines() if ln.startswith(f"ftcontrol {name}")]
-        if name == "model":
-            continue  # its subcommand has its own line, checked below
-        assert lines, name
-        for act in p._actions:
-            for opt in act.option_strings:
-                if opt.startswith("--") and opt != "--help":
-                    assert any(opt in ln for ln in lines), (name, opt)
-    assert any(ln.startswith("ftcontrol model from-dh") and "--modified" in ln for ln in block.splitlines())
-
-
 def test_a_logged_run_records_in_its_own_process(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     """``ftcontrol run`` records on its own thread: no helper process, no shared memory; the
     file holds every step."""

@@ -57,7 +57,7 @@ def slide_note(kin: Any) -> dict[str, Any]:
 def analyze_report(
     J: np.ndarray, joint_names: Sequence[str], *, failures: int = 1, scale: float | None = None, extra: dict[str, Any] | None = None
 ) -> dict[str, Any]:
-    """The ``ftcontrol analyze --json`` object for Jacobian ``J`` (see the README).
+    """The ``ftcontrol analyze --json`` object for Jacobian ``J`` (its keys: ``docs/cli.md``, "ftcontrol analyze").
 
     Full-precision values; ``singular`` is true when the rank is below the task dimension
     ``m`` (the measures are then the constrained ones of the paper's Section V). A value

@@ -1,5 +1,6 @@
 """The scenario file's JSON Schema and a Markdown reference generated from it (``ftcontrol
-schema [--markdown]``; the README's scenario section holds the Markdown)."""
+schema [--markdown]``; the documentation's scenario reference, ``docs/_generated/scenario_schema.md``,
+is written from :func:`schema_markdown` by ``docs/conf.py`` when the pages are built)."""
 
 from __future__ import annotations
 

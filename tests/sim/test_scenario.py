@@ -151,7 +151,7 @@ def test_schema_command_prints_json_schema_with_every_path_type(capsys: pytest.C
         assert all("description" in prop for prop in sub["properties"].values())
 
 
-def test_schema_markdown_command_and_readme_block(capsys: pytest.CaptureFixture[str]) -> None:
+def test_schema_markdown_command(capsys: pytest.CaptureFixture[str]) -> None:
     from ftcontrol.sim.path_specs import PATH_TYPES
     from ftcontrol.sim.schema_doc import schema_markdown
 
@@ -162,11 +162,8 @@ def test_schema_markdown_command_and_readme_block(capsys: pytest.CaptureFixture[
         assert f'`type = "{kind}"`' in text
     for table in ("[model]", "[controller]", "[initial]", "[[failures]]", "[path].points"):
         assert table in text
-    readme = (ROOT / "README.md").read_text(encoding="utf-8")
-    start, end = "<!-- scenario-schema:start -->\n", "<!-- scenario-schema:end -->"
-    assert start in readme and end in readme
-    block = readme.split(start, 1)[1].split(end, 1)[0]
-    assert block == text, "README scenario reference is stale: paste `ftcontrol schema --markdown` between the markers"
+    # The documentation's reference is generated from the same function when it is built
+    # (docs/conf.py; tests/test_docs.py::test_generated_pages_match_the_code).
 
 
 def test_every_scenario_field_is_described() -> None:

@@ -352,5 +352,5 @@ def test_the_checks_catch_drift() -> None:
     assert not check_command(["campaign", "s.toml", "--resume", "--tasks", "4"], "x")
     assert not check_command(["model", "from-dh", "t.csv", "-o", "o.xml", "--modified"], "x")
     b = blocks("a\n```console\n$ ftcontrol run x \\\n   --no-log\nout line\n$ rerun x.rrd\n```\n")
-    assert commands(b[0]) == ["ftcontrol run x --no-log"]
+    assert commands(b[0]) == ["ftcontrol run x --no-log", "rerun x.rrd"]
     assert _slug("## `ftcontrol run`"[3:]) == "ftcontrol-run" and _slug("Errors, exit statuses") == "errors-exit-statuses"

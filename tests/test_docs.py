@@ -37,6 +37,7 @@ import pytest
 
 from conftest import ROOT
 from ftcontrol import cli
+from ftcontrol.core.urdf import package_dirs
 
 PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
 IDS = [str(p.relative_to(ROOT)) for p in PAGES]
@@ -213,8 +214,11 @@ def run_command(line: str, expect: int, where: str, root: Path, capsys: pytest.C
 @pytest.mark.parametrize("page", PAGES, ids=IDS)
 def test_page_snippets_run(page: Path, checkout: Path, capsys: pytest.CaptureFixture[str]) -> None:
     """Every Python block, command and named TOML file of the page, in order."""
+    text = page.read_text(encoding="utf-8")
+    if "package://example-robot-data" in text and not any((d / "robots").is_dir() for d in package_dirs("example-robot-data")):
+        pytest.skip("example-robot-data is not installed (pip install 'ftcontrol[arms]')")
     namespace: dict[str, object] = {"__name__": "__doc_test__"}
-    for b in blocks(page.read_text(encoding="utf-8")):
+    for b in blocks(text):
         where = f"{page.relative_to(ROOT)}:{b.line}"
         skip = SKIP.match(b.first)
         if skip:

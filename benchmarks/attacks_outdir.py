@@ -755,7 +755,7 @@ def signal_attacks(rng: random.Random) -> list[Attack]:
             if why is None and out.is_dir():
                 left = [p.name for p in out.rglob("*") if ".tmp" in p.name]
                 # run.partial.rrd only beside a summary still "running": a worker killed after the grace
-                # (stop_pool's SIGKILL), whose contract is a SIGKILL's (README: readable up to its last chunk)
+                # (stop_pool's SIGKILL), whose contract is a SIGKILL's (docs/reliability.md: readable up to its last chunk)
                 left += [str(p) for p in out.rglob("run.partial.rrd") if _status(p.parent) != "running"]
                 if left:
                     return f"temporary files left: {left}"

@@ -69,20 +69,26 @@ def cli_markdown() -> str:
 
     from ftcontrol.cli import build_parser
 
-    os.environ["COLUMNS"] = "100"  # argparse wraps to the terminal width it finds here
-
     def subparsers(p: argparse.ArgumentParser) -> list[argparse.ArgumentParser]:
         acts = [a for a in p._actions if isinstance(a, argparse._SubParsersAction)]
         return [sp for a in acts for sp in dict.fromkeys(a.choices.values())]
 
     out = []
     todo = [build_parser()]
-    while todo:
-        p = todo.pop(0)
-        children = subparsers(p)
-        if p.prog != "ftcontrol" and not children:
-            out += [f"## `{p.prog}`", "", "```text", p.format_help().rstrip(), "```", ""]
-        todo[:0] = children
+    columns = os.environ.get("COLUMNS")
+    os.environ["COLUMNS"] = "100"  # argparse wraps to the terminal width it finds here
+    try:
+        while todo:
+            p = todo.pop(0)
+            children = subparsers(p)
+            if p.prog != "ftcontrol" and not children:
+                out += [f"## `{p.prog}`", "", "```text", p.format_help().rstrip(), "```", ""]
+            todo[:0] = children
+    finally:
+        if columns is None:
+            del os.environ["COLUMNS"]
+        else:
+            os.environ["COLUMNS"] = columns
     return "\n".join(out)
 
 

@@ -29,6 +29,7 @@ import re
 import runpy
 import shlex
 import shutil
+import sys
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -334,7 +335,12 @@ def test_generated_pages_match_the_code(tmp_path: Path) -> None:
 
     (tmp_path / "docs").mkdir()
     shutil.copy(ROOT / "docs" / "conf.py", tmp_path / "docs" / "conf.py")
-    runpy.run_path(str(tmp_path / "docs" / "conf.py"))
+    path, columns = list(sys.path), os.environ.get("COLUMNS")
+    try:
+        runpy.run_path(str(tmp_path / "docs" / "conf.py"))
+    finally:
+        sys.path[:] = path  # conf.py puts its repository first
+    assert os.environ.get("COLUMNS") == columns
     out = tmp_path / "docs" / "_generated"
     assert sorted(p.name for p in out.iterdir()) == sorted(_generated_pages())
     assert (out / "scenario_schema.md").read_text().endswith(schema_markdown())

@@ -308,6 +308,32 @@ def test_commands_and_options_exist(page: Path) -> None:
     assert not problems, "\n".join(problems)
 
 
+CITED_PATH = re.compile(r"(?<![\w/.~-])((?:ftcontrol|tests|benchmarks|examples|scenarios|models|docs)/[\w/.-]*\w\.(?:py|md|toml|xml|csv|png))\b")
+CITED_NAME = re.compile(r"(?<![\w/.~<>{}-])([\w-]+\.(?:py|md))\b")
+WRITTEN_NAMES = {"summary.md", "report.md"}  # files ftcontrol writes into an output folder
+
+
+def test_cited_files_exist() -> None:
+    """Every repository file the pages and the package's docstrings and comments name exists:
+    a path (``tests/io/test_recording_io.py``, ``docs/measures.md``) at the repository root
+    (or among the pages docs/conf.py generates), a bare ``name.py`` / ``name.md`` somewhere in
+    the repository."""
+    names = set(WRITTEN_NAMES)
+    for folder, dirs, files in os.walk(ROOT):
+        dirs[:] = [d for d in dirs if not d.startswith(".") and d not in {"runs", "_build", "__pycache__"}]
+        names |= set(files)
+    problems = []
+    for f in [*PAGES, *sorted((ROOT / "ftcontrol").rglob("*.py"))]:
+        text = f.read_text(encoding="utf-8")
+        for m in CITED_PATH.finditer(text):
+            generated = m[1].startswith("docs/_generated/") and Path(m[1]).name in _generated_pages()
+            if not (ROOT / m[1]).exists() and not generated:
+                problems.append(f"{f.relative_to(ROOT)}: {m[1]}: no such file")
+        problems += [f"{f.relative_to(ROOT)}: {m[1]}: no file of that name in the repository"
+                     for m in CITED_NAME.finditer(text) if m[1] not in names]
+    assert not problems, "\n".join(problems)
+
+
 # --- the front page and the generated pages --------------------------------------------------
 
 

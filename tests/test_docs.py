@@ -319,7 +319,7 @@ def test_cited_files_exist() -> None:
     (or among the pages docs/conf.py generates), a bare ``name.py`` / ``name.md`` somewhere in
     the repository."""
     names = set(WRITTEN_NAMES)
-    for folder, dirs, files in os.walk(ROOT):
+    for _folder, dirs, files in os.walk(ROOT):
         dirs[:] = [d for d in dirs if not d.startswith(".") and d not in {"runs", "_build", "__pycache__"}]
         names |= set(files)
     problems = []

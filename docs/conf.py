@@ -1,11 +1,12 @@
 """Sphinx configuration of the ftcontrol documentation.
 
 Build: ``pip install -e '.[docs]' && sphinx-build -W --keep-going -b html docs docs/_build/html``.
-Three pages are written here at build time from the code, so they always match it:
+Four pages are written here at build time from the code, so they always match it:
 ``_generated/scenario_schema.md`` (the scenario reference, from
 :func:`ftcontrol.sim.schema_doc.schema_markdown`), ``_generated/strategies.md`` (every
-registered strategy, from :mod:`ftcontrol.control.strategies.registry`) and
-``_generated/cli.md`` (every command's ``--help``, from :func:`ftcontrol.cli.build_parser`).
+registered strategy, from :mod:`ftcontrol.control.strategies.registry`),
+``_generated/shipped_scenarios.md`` (the files in ``scenarios/``) and ``_generated/cli.md``
+(every command's ``--help``, from :func:`ftcontrol.cli.build_parser`).
 """
 
 from __future__ import annotations
@@ -92,6 +93,29 @@ def cli_markdown() -> str:
     return "\n".join(out)
 
 
+def shipped_scenarios_markdown() -> str:
+    """A Markdown table of the shipped scenarios (``scenarios/*.toml``): arm, task, path,
+    strategy and failures as each file sets them, and its ``description``."""
+    import tomllib
+
+    rows = ["| scenario | arm, task | path | strategy | failures | description |", "|---|---|---|---|---|---|"]
+    for f in sorted((ROOT / "scenarios").glob("*.toml")):
+        d = tomllib.loads(f.read_text(encoding="utf-8"))
+        model, path = d.get("model", {}), d.get("path", {})
+        arm = Path(str(model.get("path", "?"))).stem
+        arm = Path(str(model["path"])).parent.name if arm == "scene" else arm
+        task = model.get("task", "pose")
+        task = ",".join(map(str, task)) if isinstance(task, list) else task
+        fails = ", ".join(f"`{x['joint']}` at {x['time']:g} s" + (" (free)" if x.get("mode") == "free" else "")
+                          for x in d.get("failures", [])) or ("none (the campaign injects them)"
+                                                             if f.stem.startswith("campaign") else "none")
+        strategy = d.get("controller", {}).get("strategy", "relative-maximin")
+        duration = f", {path['duration']:g} s" if "duration" in path else ""
+        rows.append(f"| `{f.stem}` | {arm}, {task} | {path.get('type', '?')}{duration} | `{strategy}` | {fails} | "
+                    f"{d.get('description', '')} |")
+    return "\n".join(rows) + "\n"
+
+
 def _write(name: str, text: str) -> None:
     target = Path(__file__).parent / "_generated" / name
     target.parent.mkdir(exist_ok=True)
@@ -104,4 +128,5 @@ _write("scenario_schema.md", "# Scenario files: reference\n\n" + (
     "(`ftcontrol.sim.scenario`) when these pages are built; `ftcontrol schema --markdown` prints the same.\n\n"
 ) + schema_markdown())
 _write("strategies.md", strategies_markdown())
+_write("shipped_scenarios.md", shipped_scenarios_markdown())
 _write("cli.md", cli_markdown())

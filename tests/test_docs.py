@@ -354,8 +354,9 @@ def test_readme_is_a_front_page() -> None:
 
 
 def test_generated_pages_match_the_code(tmp_path: Path) -> None:
-    """docs/conf.py writes the scenario reference, the strategy table and the command
-    reference from the code (run here on a copy, so nothing is written into docs/)."""
+    """docs/conf.py writes the scenario reference, the strategy table, the shipped scenarios
+    and the command reference from the code (run here on a copy, so nothing is written into
+    docs/)."""
     from ftcontrol.control.strategies.registry import strategy_names
     from ftcontrol.sim.schema_doc import schema_markdown
 
@@ -373,6 +374,8 @@ def test_generated_pages_match_the_code(tmp_path: Path) -> None:
     table = (out / "strategies.md").read_text()
     assert [row.split("`")[1] for row in table.splitlines()[2:]] == list(strategy_names())
     assert "r_i + dt grad r_i . qdot >= t" in table  # relative-maximin linearises r_i, not r_i^2
+    shipped = (out / "shipped_scenarios.md").read_text()
+    assert [row.split("`")[1] for row in shipped.splitlines()[2:]] == sorted(p.stem for p in (ROOT / "scenarios").glob("*.toml"))
     help_text = (out / "cli.md").read_text()
     for name, sp in _subparsers(cli.build_parser()).items():
         for nested in _subparsers(sp) or {"": sp}:

@@ -362,6 +362,7 @@ def test_generated_pages_match_the_code(tmp_path: Path) -> None:
 
     (tmp_path / "docs").mkdir()
     shutil.copy(ROOT / "docs" / "conf.py", tmp_path / "docs" / "conf.py")
+    (tmp_path / "scenarios").symlink_to(ROOT / "scenarios")
     path, columns = list(sys.path), os.environ.get("COLUMNS")
     try:
         runpy.run_path(str(tmp_path / "docs" / "conf.py"))

@@ -251,6 +251,7 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     """``ftcontrol campaign``; 128 + signal after Ctrl-C / SIGTERM / SIGHUP (the finished cells are kept)."""
     from ftcontrol.experiments.campaign import resolve_campaign, run_campaign
     from ftcontrol.experiments.outputs import interrupted, prepare_campaign_out
+    from ftcontrol.io.filenames import RESULTS_CSV
 
     _check_workers(args.workers)
     path = str(_resolve_scenario_path(args.scenario))
@@ -264,7 +265,7 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     try:
         run_campaign(plan, workers=args.workers, backend=args.backend, address=args.address, resume=args.resume)
     except KeyboardInterrupt as exc:
-        return interrupted(exc, f"finished cells are in {plan.out_dir / 'results.csv'} "
+        return interrupted(exc, f"finished cells are in {plan.out_dir / RESULTS_CSV} "
                                 f"(continue with the same command, --out {plan.out_dir} --resume)")
     except InputError:
         lock.close(refused=True)  # a refused resume leaves nothing in the folder

@@ -30,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+from ftcontrol.io.filenames import COMPARE_CSV, COMPARE_MD, MIN_R_PNG, RUN_RRD, SUMMARY_JSON, TRACKING_ERROR_PNG, W_PNG
 from ftcontrol.errors import InputError
 from ftcontrol.experiments.compare_plots import FailureMark, print_compare_table, write_plots
 from ftcontrol.experiments.strategy_choice import parse_strategies, resolve_strategies
@@ -119,12 +120,12 @@ def _write_tables(out_dir: Path, rows: list[dict[str, Any]], title: str) -> tupl
     w.writerow(keys)
     for r in rows:
         w.writerow([csv_value(r[k]) for k in keys])
-    csv_path = atomic_write_text(out_dir / "summary.csv", buf.getvalue())
+    csv_path = atomic_write_text(out_dir / COMPARE_CSV, buf.getvalue())
     heads = [h for _, h in COLUMNS]
     lines = [f"# {title}", "", "| " + " | ".join(heads) + " |", "|" + "|".join("---" for _ in heads) + "|"]
     for r in rows:
         lines.append("| " + " | ".join(_cell(r[k]) for k in keys) + " |")
-    md_path = atomic_write_text(out_dir / "summary.md", "\n".join(lines) + "\n")
+    md_path = atomic_write_text(out_dir / COMPARE_MD, "\n".join(lines) + "\n")
     return csv_path, md_path
 
 
@@ -204,10 +205,10 @@ def compare_strategies(
     write_plots(out_dir, {s: results[s][1] for s in names}, failures, scenario.display_name, has_ori)
     if show:
         print_compare_table(rows, title)
-        print(f"wrote {out_dir / 'summary.csv'}, {out_dir / 'summary.md'}, min_r.png, w.png, tracking_error.png, "
-              f"and <strategy>/summary.json in {out_dir}")
+        print(f"wrote {out_dir / COMPARE_CSV}, {out_dir / COMPARE_MD}, {MIN_R_PNG}, {W_PNG}, {TRACKING_ERROR_PNG}, "
+              f"and <strategy>/{SUMMARY_JSON} in {out_dir}")
         if log:
-            print("open all recordings together: rerun " + " ".join(str(out_dir / s / "run.rrd") for s in names))
+            print("open all recordings together: rerun " + " ".join(str(out_dir / s / RUN_RRD) for s in names))
     return rows
 
 

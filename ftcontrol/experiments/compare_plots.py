@@ -16,6 +16,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from ftcontrol.io.filenames import COMPARE_CSV, COMPARE_MD, MIN_R_PNG, TRACKING_ERROR_PNG, W_PNG
 from ftcontrol.io.atomic import atomic_path
 from ftcontrol.io.console import Column, fmt_number, print_table
 
@@ -49,7 +50,7 @@ COMPARE_COLUMNS: tuple[Column, ...] = (
 
 def print_compare_table(rows: Sequence[dict[str, Any]], title: str) -> None:
     """Print the comparison table (see :data:`COMPARE_COLUMNS`)."""
-    print_table(title, COMPARE_COLUMNS, rows, note="full values: summary.csv / summary.md")
+    print_table(title, COMPARE_COLUMNS, rows, note=f"full values: {COMPARE_CSV} / {COMPARE_MD}")
 
 
 class FailureMark(NamedTuple):
@@ -112,13 +113,13 @@ def write_plots(out_dir: Path, series: dict[str, dict[str, np.ndarray]], failure
     ``ori_err`` (rad) of one run.
     """
     paths = [
-        _plot(out_dir / "min_r.png", series, failures, [("min_r", "min_i r_i (dimensionless)", 1.0)],
+        _plot(out_dir / MIN_R_PNG, series, failures, [("min_r", "min_i r_i (dimensionless)", 1.0)],
               f"{name}: worst-case relative manipulability min_i r_i"),
-        _plot(out_dir / "w.png", series, failures, [("w", "w = sqrt(det(J J^T)) (scaled task, dimensionless)", 1.0)],
+        _plot(out_dir / W_PNG, series, failures, [("w", "w = sqrt(det(J J^T)) (scaled task, dimensionless)", 1.0)],
               f"{name}: manipulability w of the working joints"),
     ]
     panels = [("pos_err", "position error (mm)", 1e3)]
     if has_orientation:
         panels.append(("ori_err", "orientation error (mrad)", 1e3))
-    paths.append(_plot(out_dir / "tracking_error.png", series, failures, panels, f"{name}: tracking error"))
+    paths.append(_plot(out_dir / TRACKING_ERROR_PNG, series, failures, panels, f"{name}: tracking error"))
     return paths

@@ -41,6 +41,7 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
+from ftcontrol.io.filenames import FIG3_PNG, FIG4_PNG, PLANAR_GRID_CSV
 from ftcontrol.core.measures import DEFAULT_RTOL
 from ftcontrol.io.atomic import atomic_path
 
@@ -62,9 +63,7 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 
-FIG3_NAME = "fig3_min_reduced_manipulability.png"
-FIG4_NAME = "fig4_min_relative_manipulability.png"
-CSV_NAME = "planar3r_grid.csv"
+FIG3_NAME, FIG4_NAME, CSV_NAME = FIG3_PNG, FIG4_PNG, PLANAR_GRID_CSV  # names: ftcontrol.io.filenames
 MIN_RESOLUTION = 3
 """Fewest grid points per axis of :func:`write_figures` (-pi, 0, pi)."""
 MAX_RESOLUTION = 1001

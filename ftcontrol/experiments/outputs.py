@@ -15,6 +15,7 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
+from ftcontrol.io.filenames import CAMPAIGN_JSON, SUMMARY_JSON
 from ftcontrol.errors import InputError
 from ftcontrol.io.outdir import OutputLock, check_out_dir, claim_out_dir, default_out_dir, latest_dir, safe_label
 from ftcontrol.io.signals import exit_status
@@ -70,7 +71,7 @@ def campaign_out(out: str | None, resume: bool, force: bool, label: str) -> Path
     elif resume:
         folder = latest_dir(Path("runs"), safe_label(label))
     if resume and folder is not None:
-        man = folder / "campaign.json"
+        man = folder / CAMPAIGN_JSON
         if not folder.is_dir() or man.is_symlink() or not man.is_file():
             raise InputError(f"nothing to resume: no campaign.json in {folder} (run without --resume)", field="--out")
     return folder
@@ -119,7 +120,7 @@ def run_left(folder: Path | None) -> str:
     if folder is None:
         return "nothing written"
     try:
-        status = json.loads((folder / "summary.json").read_text(encoding="utf-8")).get("status")
+        status = json.loads((folder / SUMMARY_JSON).read_text(encoding="utf-8")).get("status")
     except (OSError, ValueError, AttributeError):
         status = None
     if status == "complete":

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from ftcontrol.io.filenames import PARTIAL_RRD, RUN_RRD, SUMMARY_JSON
 from ftcontrol.control.limits import Limit
 from ftcontrol.errors import SimulationDiverged
 from ftcontrol.sim.feasibility import run_warnings
@@ -47,14 +48,15 @@ class RunResult:
     summary_path: Path | None
 
 
-def summary_of(sim: Simulation, rec: RunTrace, status: str | None = None) -> dict[str, Any]:
-    """The summary of a finished (or interrupted) simulation; of a diverged one (MuJoCo found
-    the physics unstable) ``"status": "diverged"``, with an event giving the time and MuJoCo's
-    warning."""
+def summary_of(sim: Simulation, rec: RunTrace, status: str | None = None, *, error: str | None = None) -> dict[str, Any]:
+    """The summary of a finished (or interrupted) simulation, as ``summary.json`` holds it
+    (:meth:`~ftcontrol.io.summary_schema.Summary.dump`); of a diverged one (MuJoCo found the
+    physics unstable) ``"status": "diverged"``, with an event giving the time and MuJoCo's
+    warning; ``error``: a failed run's exception (one line)."""
     sc = sim.scenario
     kin = sim.kinematics
     dv = sim.divergence
-    out = summarize(
+    return summarize(
         rec,
         scenario=sc.display_name,
         strategy=sim.controller.config.strategy,
@@ -73,15 +75,13 @@ def summary_of(sim: Simulation, rec: RunTrace, status: str | None = None) -> dic
         recovery_window=sc.recovery_window,
         start_measure=start_measure(kin, sim.controller.config, sim.q0),
         max_joint_speed=sim.max_joint_speed.tolist() if sim.max_joint_speed.size else None,
-    )
-    out["warnings"] = run_warnings(sim, rec)  # infeasible before any failure: why (ftcontrol.sim.feasibility)
-    if dv is not None:
-        out["events"].append({"field": "physics", "reason": dv.message, "time": dv.time, "warning": dv.warning})
-    return out
+        warnings=run_warnings(sim, rec),  # infeasible before any failure: why (ftcontrol.sim.feasibility)
+        events=[] if dv is None else [{"field": "physics", "reason": dv.message, "time": dv.time, "warning": dv.warning}],
+        error=error,
+    ).dump()
 
 
-RRD_NAME = "run.rrd"
-PARTIAL_RRD_NAME = "run.partial.rrd"
+RRD_NAME, PARTIAL_RRD_NAME = RUN_RRD, PARTIAL_RRD  # names: ftcontrol.io.filenames
 """While a run is simulated its recording is streamed to ``run.partial.rrd``; it is renamed
 ``run.rrd`` when the run ends (complete, interrupted or failed). Only a process killed with
 SIGKILL (or a power cut) leaves ``run.partial.rrd``, readable up to its last chunk, beside a
@@ -151,7 +151,7 @@ def run_scenario(
     elif isinstance(out_dir, str):
         out_dir = Path(out_dir)
     name = recording_name or f"{scenario.display_name} [{sim.controller.config.strategy}]"
-    summary_path = None if out_dir is None else out_dir / "summary.json"
+    summary_path = None if out_dir is None else out_dir / SUMMARY_JSON
     with deferred(raise_at_end=False):  # a signal now stops the run before its first step
         streamer = _open_streamer(sim, out_dir, log, spawn, connect, name, on_live_message)
         if summary_path is not None:
@@ -175,8 +175,8 @@ def run_scenario(
         with deferred():
             _close_streamer(streamer, sim, out_dir, sim.record, complete=False)
             if summary_path is not None:
-                summary = summary_of(sim, sim.record.trim(), "failed")
-                atomic_write_json(summary_path, {**summary, "error": f"{type(exc).__name__}: {exc}"})
+                atomic_write_json(summary_path, summary_of(sim, sim.record.trim(), "failed",
+                                                           error=f"{type(exc).__name__}: {exc}"))
         raise
     with deferred():
         _close_streamer(streamer, sim, out_dir, rec, complete=sim.complete)  # in place before the summary says so

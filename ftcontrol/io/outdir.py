@@ -9,7 +9,8 @@ own files only, safe labels.
   a file, lie below a file or be unwritable; a folder that already holds files is refused
   unless ``force``, and ``force`` is refused unless the folder is ftcontrol's
   (:func:`foreign_entry`): it holds the :data:`MARKER` file and nothing but the names
-  ftcontrol writes (:data:`OUTPUT_NAMES`, ``heatmap_<strategy>.png``, the temporary files of
+  ftcontrol writes (:data:`OUTPUT_NAMES` of :mod:`ftcontrol.io.filenames`,
+  ``heatmap_<strategy>.png``, the temporary files of
   :mod:`ftcontrol.io.atomic`) and per-strategy sub-folders holding only a run's files. No
   symbolic link is followed or deleted.
 * :func:`claim_out_dir` makes the folder, takes its lock (:class:`OutputLock`, an
@@ -34,6 +35,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 from ftcontrol.errors import InputError
+from ftcontrol.io.filenames import HEATMAP_PATTERN, LOCK_NAME, MARKER, OUTPUT_NAMES, RUN_NAMES
 
 __all__ = [
     "LOCK_NAME", "MARKER", "OUTPUT_NAMES", "RUN_NAMES", "OutputLock", "check_out_dir", "claim_out_dir",
@@ -41,26 +43,9 @@ __all__ = [
     "read_in_out_dir", "remove_temporaries", "safe_label",
 ]
 
-MARKER = ".ftcontrol-output"
-"""Empty file marking a folder written by ftcontrol (``--force`` clears only such folders)."""
-
-LOCK_NAME = ".lock"
-"""The lock file every writing command holds in its output folder (:class:`OutputLock`)."""
-
-RUN_NAMES: frozenset[str] = frozenset({"run.rrd", "run.partial.rrd", "summary.json"})
-"""The files of one run (``ftcontrol run``'s folder; a comparison's ``<strategy>/`` folders)."""
-
-OUTPUT_NAMES: frozenset[str] = frozenset({
-    MARKER, LOCK_NAME, *RUN_NAMES,
-    "summary.csv", "summary.md", "min_r.png", "w.png", "tracking_error.png",  # compare
-    "results.csv", "campaign.json", "report.md", "report.json", "tolerance_curve.png",  # campaign
-    "fig3_min_reduced_manipulability.png", "fig4_min_relative_manipulability.png", "planar3r_grid.csv",  # figures
-})
-"""Names ftcontrol writes into an output folder (besides ``heatmap_<strategy>.png`` and the
-per-strategy sub-folders)."""
-
+# The file names (MARKER, LOCK_NAME, RUN_NAMES, OUTPUT_NAMES) live in ftcontrol.io.filenames.
 _LABEL_BAD = re.compile(r"[^A-Za-z0-9._+=@-]+")
-_HEATMAP = re.compile(r"heatmap_[A-Za-z0-9._+=@-]+\.png")
+_HEATMAP = HEATMAP_PATTERN
 _TEMP = re.compile(r"\.(?P<name>[^/]+)\.[A-Za-z0-9_]+\.tmp(\.[A-Za-z0-9]+)?")  # ftcontrol.io.atomic's temporaries
 
 

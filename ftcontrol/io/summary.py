@@ -1,62 +1,12 @@
 """Run summaries (``summary.json``) computed from a :class:`~ftcontrol.sim.trace.RunTrace`.
 
-Format (all errors in metres / radians, times in seconds; ``null`` where undefined)::
+:func:`summarize` computes the values and returns them as the typed
+:class:`~ftcontrol.io.summary_schema.Summary`, the one schema of ``summary.json`` (field
+names, types, units, sign conventions and what ``null`` means: see that module, or
+``docs/summary_format.md`` generated from it). ``Summary.dump()`` is the file's content.
 
-    {
-      "format": "ftcontrol.summary/1",
-      "scenario": str, "strategy": str, "seed": int,
-      "model": str, "site": str, "task": str, "joints": [str], "scale": float,
-      "failures": [{"joint", "time", "detected_time", "mode", "locked_angle",
-                    "r_at_failure", "w_at_failure"}],
-      "tracking": {"pre_failure":  {"rms_position", "max_position", "rms_orientation", "max_orientation"},
-                   "post_failure": {... same, null when there is no failure},
-                   "post_recovery": {... same, from recovery_window s after each failure's
-                                     detection on; null when there is no failure}},
-      "task_completed": bool,   # post-failure (whole run if no failure) max position error
-                                # <= tolerance and, for tasks with orientation, max
-                                # orientation error <= orientation_tolerance
-      "task_recovered": bool|null,      # the task held once the recovery window has passed:
-                                # true if task_completed (post_recovery is a subset of
-                                # the post-failure steps), else null if no step is left
-                                # after the windows (the run ended inside a window with
-                                # the task lost: not judged), else the task_completed
-                                # test on post_recovery; false for an interrupted run;
-                                # null without a failure
-      "lock_transient": {"peak_position", "peak_orientation", "recovery_time"}|null,
-                                # peaks (m, rad) inside the recovery windows; seconds from the
-                                # first failure until the errors are within tolerance for good
-                                # (null if they are not at the end); null: no failure
-      "recovery_window": float,         # s ([path].recovery_window, default 0.5)
-      "start_measure": float|null,      # the strategy's measure at the start configuration
-      "tolerance": float, "orientation_tolerance": float,
-      "min_r_pre_failure": float,          # min over pre-failure steps of min_i r_i
-      "min_r_at_failure": float|null,      # min_i r_i at the last step before the first failure
-      "failed_joint_r_at_failure": float|null, "failed_joint_w_at_failure": float|null,
-                                # r_i, w_i of the first failed joint just before it locked
-                                # (the smaller one if several lock at that instant)
-      "final_min_r": float, "final_w": float,   # over the joints still working at the end
-      "locked_drift_max": float|null,   # max |q_i - locked angle| over locked joints (rad)
-      "max_joint_speed": [float]|null,  # rad/s per joint (order of "joints"): the largest |qvel_i|
-                                        # over the run's physics steps (null: no steps run)
-      "slack_solves": int, "joint_limit_steps": int, "control_steps": int,
-      "sim_time": float, "wall_time": float, "realtime_factor": float,
-      "complete": bool,                 # false if the run was interrupted
-      "status": str,                    # "running" (written at the start), "complete",
-                                        # "interrupted", "diverged" (MuJoCo found the physics
-                                        # unstable; the run ended there) or "failed" (then
-                                        # also "error": str)
-      "warnings": [str],                # set by ftcontrol.experiments.runner.summary_of: the task
-                                        # was infeasible before any failure (a start in contact,
-                                        # slack solves before the first failure), one line each
-                                        # saying why (ftcontrol.sim.feasibility)
-      "events": [{"field": str, "reason": str}]
-                                        # each value that could not be computed (NaN or
-                                        # infinite) is null, with an event saying why; a
-                                        # divergence is {"field": "physics", "reason",
-                                        # "time": float, "warning": MuJoCo's text}
-    }
-
-No NaN or infinity is ever in a summary (``json.dumps(..., allow_nan=False)`` holds).
+No NaN or infinity is ever in a summary (``json.dumps(..., allow_nan=False)`` holds): a value
+that cannot be computed is ``null``, with an entry in ``events`` saying why.
 
 Pre-failure steps are those with ``t <`` the first failure's time; post-failure steps
 those with ``t >=`` it (the transient before detection included).
@@ -65,16 +15,16 @@ those with ``t >=`` it (the transient before detection included).
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
 from ftcontrol.io.recovery import DEFAULT_RECOVERY_WINDOW, lock_transient, post_recovery_mask
+from ftcontrol.io.summary_schema import SUMMARY_FORMAT, Summary
 from ftcontrol.sim.trace import FailureEvent, RunTrace
 
-__all__ = ["SUMMARY_FORMAT", "csv_value", "null_nonfinite", "summarize", "tracking_stats"]
-
-SUMMARY_FORMAT = "ftcontrol.summary/1"
+__all__ = ["SUMMARY_FORMAT", "Summary", "csv_value", "null_nonfinite", "summarize", "tracking_stats"]
 
 
 def _f(x: float) -> float | None:
@@ -151,9 +101,14 @@ def summarize(
     recovery_window: float = DEFAULT_RECOVERY_WINDOW,
     start_measure: float | None = None,
     max_joint_speed: list[float] | None = None,
-) -> dict[str, Any]:
-    """The summary dictionary documented in the module docstring (``max_joint_speed``: rad/s
-    per joint, measured in the physics by the simulation)."""
+    warnings: Sequence[str] = (),
+    events: Sequence[Mapping[str, Any]] = (),
+    error: str | None = None,
+) -> Summary:
+    """The run's :class:`~ftcontrol.io.summary_schema.Summary` (``max_joint_speed``: rad/s
+    per joint, measured in the physics by the simulation; ``warnings``: why the task was
+    infeasible before any failure; ``events``: further events, e.g. a divergence, after the
+    values found not computable here; ``error``: a failed run's exception, one line)."""
     out = _summary(rec, scenario=scenario, strategy=strategy, seed=seed, model=model, site=site, task=task,
                    has_orientation=has_orientation, scale=scale, tolerance=tolerance,
                    orientation_tolerance=orientation_tolerance, slack_solves=slack_solves, wall_time=wall_time,
@@ -165,14 +120,16 @@ def summarize(
     out["start_measure"] = start_measure
     out["max_joint_speed"] = None if max_joint_speed is None else [float(x) for x in max_joint_speed]
     out["status"] = status or ("complete" if complete else "interrupted")
-    events: list[dict[str, str]] = []
-    out = null_nonfinite(out, events)
+    found: list[dict[str, Any]] = []
+    out = null_nonfinite(out, found)
     if k := rec.size:
         for name, arr in (("final_min_r", rec.min_r), ("final_w", rec.w)):
             if out.get(name) is None and not math.isfinite(float(arr[k - 1])):
-                events.append({"field": name, "reason": "not computable at the last step (NaN)"})
-    out["events"] = events
-    return out
+                found.append({"field": name, "reason": "not computable at the last step (NaN)"})
+    out["events"] = found + [dict(e) for e in events]
+    out["warnings"] = list(warnings)
+    out["error"] = error
+    return Summary.model_validate(out)
 
 
 def _recovery(
@@ -215,7 +172,7 @@ def _recovery(
     }
 
 
-def null_nonfinite(obj: Any, events: list[dict[str, str]], path: str = "") -> Any:
+def null_nonfinite(obj: Any, events: list[dict[str, Any]], path: str = "") -> Any:
     """``obj`` with every NaN / infinite float replaced by None, each one noted in ``events``."""
     if isinstance(obj, float) and not math.isfinite(obj):
         events.append({"field": path or "(value)", "reason": f"not computable ({obj!r})"})

@@ -15,6 +15,7 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
+from ftcontrol.io.filenames import RESULTS_CSV
 from ftcontrol.errors import InputError
 from ftcontrol.experiments.campaign.cells import cell_scenario, run_cell, run_cell_payload, sharing_order
 from ftcontrol.experiments.campaign.plan import CampaignPlan, Cell
@@ -115,7 +116,7 @@ def _execute(plan: CampaignPlan, todo: list[Cell], workers: int, backend: str, a
              show: bool) -> None:
     """Run ``todo`` with a progress bar, appending each row to ``results.csv`` as it comes."""
     out = plan.out_dir
-    writer = ResultsWriter(out / "results.csv", plan_fingerprint(plan))
+    writer = ResultsWriter(out / RESULTS_CSV, plan_fingerprint(plan))
     total = len(plan.cells)
     if show:
         print(f"{plan.scenario.display_name}: {total} cells ({total - len(todo)} already done), "
@@ -178,8 +179,8 @@ def run_campaign(
         write_manifest(plan)
         _execute(plan, todo, workers, backend, address, show)
         with deferred():  # the rows in cell order, and the report, never half-written
-            res = plan.out_dir / "results.csv"
+            res = plan.out_dir / RESULTS_CSV
             fp = plan_fingerprint(plan)
             rewrite_results(res, scan_results(res, {c.cell_id for c in plan.cells}, fp).rows, fp)
             write_report(plan.out_dir, show=show)
-    return plan.out_dir / "results.csv"
+    return plan.out_dir / RESULTS_CSV

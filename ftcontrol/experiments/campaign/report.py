@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from ftcontrol.io.filenames import REPORT_JSON, REPORT_MD, RESULTS_CSV, TOLERANCE_CURVE_PNG, heatmap_name
 from ftcontrol.experiments.campaign.evaluation import (
     arm_label,
     campaign_evaluation,
@@ -294,7 +295,7 @@ def _print_table(title: str, table_rows: list[list[str]]) -> None:
 
     cols = [Column(h, short, legend, fmt=str, key_column=h in ("rank", "strategy"))
             for h, (short, legend) in zip(REPORT_HEADINGS, _SHORT)]
-    print_table(title, cols, [dict(zip(REPORT_HEADINGS, tr)) for tr in table_rows], note="full table: report.md")
+    print_table(title, cols, [dict(zip(REPORT_HEADINGS, tr)) for tr in table_rows], note=f"full table: {REPORT_MD}")
 
 
 def campaign_family(args: dict[str, Any], rows: Sequence[Row]) -> Family:
@@ -319,9 +320,9 @@ def _rate_text(k: int, n: int, rate: float | None, ci: list[float] | None) -> tu
 def _evaluation_lines(out: Path, rows: list[Row], man: dict[str, Any]) -> list[str]:
     """Write ``report.json`` and ``tolerance_curve.png``; the Markdown of the paired tests."""
     ev = campaign_evaluation(rows, family=campaign_family(man["arguments"], rows))
-    atomic_write_text(out / "report.json", json.dumps(_finite(ev), indent=1, allow_nan=False) + "\n")
+    atomic_write_text(out / REPORT_JSON, json.dumps(_finite(ev), indent=1, allow_nan=False) + "\n")
     tol = num(rows[0].get("tolerance")) if rows else math.nan
-    plot = write_tolerance_plot(ev, out / "tolerance_curve.png", str(man.get("scenario_name", "campaign")),
+    plot = write_tolerance_plot(ev, out / TOLERANCE_CURVE_PNG, str(man.get("scenario_name", "campaign")),
                                 tol if math.isfinite(tol) else None)
     lines = ["", "## Completion and recovery with 95 % intervals", "",
              "Wilson 95 % intervals over cells, which are not independent within a task variant (see the cluster-level "
@@ -407,7 +408,7 @@ def write_report(out_dir: str | Path, *, show: bool = False) -> Path:
     out = Path(out_dir)
     man = read_manifest(out)
     args = man["arguments"]
-    every = sorted(read_results(out / "results.csv"), key=lambda r: r["cell_id"])
+    every = sorted(read_results(out / RESULTS_CSV), key=lambda r: r["cell_id"])
     diverged = [r for r in every if is_diverged(r)]
     rows = [r for r in every if not is_diverged(r)]  # a diverged run is no outcome: left out of every figure
     by, strategies = _arms(rows, args["strategies"])
@@ -417,7 +418,7 @@ def write_report(out_dir: str | Path, *, show: bool = False) -> Path:
     table_rows = [_table_row(i, stats[s]) for i, s in enumerate(ranking, 1)]
     joints_order = list(man.get("joints_of_arm", args["joints"]))
     scale = shared_scale([heatmap_grid(by[s], joints_order, args["times"])[2] for s in strategies], rows)
-    heat = [write_heatmap(out / f"heatmap_{s.replace('/', '_')}.png", s, by[s], joints_order, args["times"], scale)
+    heat = [write_heatmap(out / heatmap_name(s), s, by[s], joints_order, args["times"], scale)
             for s in strategies]
     lines = _header_lines(man, len(every)) + _diverged_lines(diverged) + _table_lines(table_rows, ranking, by_recovery)
     lines += ["- " + _compare_pair(a, b, by, int(args["seeds"])) for a, b in zip(ranking, ranking[1:])]
@@ -428,7 +429,7 @@ def write_report(out_dir: str | Path, *, show: bool = False) -> Path:
     if diverged:
         lines += ["", "## Cells that diverged", ""] + [f"- `{r['cell_id']}`: {r['error']}" for r in diverged]
     lines += ["", "## Heat maps", ""] + [f"![{p.stem}]({p.name})" for p in heat]
-    report = atomic_write_text(out / "report.md", "\n".join(lines) + "\n")
+    report = atomic_write_text(out / REPORT_MD, "\n".join(lines) + "\n")
     if show:
         _print_table(f"campaign {man.get('scenario_name', '')}: {len(every)} cells"
                      + (f", {len(diverged)} diverged (left out)" if diverged else ""), table_rows)

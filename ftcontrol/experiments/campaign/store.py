@@ -16,11 +16,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from ftcontrol.io.filenames import CAMPAIGN_JSON, RESULTS_CSV
 from ftcontrol.errors import InputError
 from ftcontrol.experiments.campaign.plan import CampaignPlan, Cell
 from ftcontrol.io.atomic import atomic_write_json, atomic_write_text
 from ftcontrol.io.outdir import open_in_out_dir, read_in_out_dir
 from ftcontrol.io.summary import csv_value
+from ftcontrol.io.summary_schema import RESULT_COLUMNS, flatten
 
 __all__ = [
     "ALL_COLUMNS",
@@ -61,19 +63,9 @@ task variant's index, empty for the scenario's own task, with ``task_params`` it
 parameters as compact JSON; ``start``: ``scenario``, ``local`` or ``global``; ``mode``:
 ``locked`` or ``free``, empty for the no-failure cell, with ``detection_delay`` in s)."""
 
-METRIC_COLUMNS: tuple[str, ...] = (
-    "task_completed", "guaranteed", "failure_angle", "locked_angle",
-    "pre_rms_position", "pre_max_position", "pre_rms_orientation", "pre_max_orientation",
-    "post_rms_position", "post_max_position", "post_rms_orientation", "post_max_orientation",
-    "task_recovered", "post_recovery_rms_position", "post_recovery_max_position", "post_recovery_rms_orientation",
-    "post_recovery_max_orientation", "lock_peak_position", "lock_peak_orientation", "recovery_time", "start_measure",
-    "min_r_pre_failure", "min_r_at_failure", "failed_joint_r_at_failure", "failed_joint_w_at_failure",
-    "final_min_r", "final_w", "locked_drift_max",
-    "slack_solves", "joint_limit_steps", "control_steps",
-    "tolerance", "orientation_tolerance", "scale",
-    "sim_time", "wall_time", "realtime_factor", "complete",
-)
-"""The run summary's scalar metrics, flattened (see :func:`flatten_summary`)."""
+METRIC_COLUMNS: tuple[str, ...] = tuple(c.name for c in RESULT_COLUMNS)
+"""The run summary's metrics, flattened: the names of
+:data:`ftcontrol.io.summary_schema.RESULT_COLUMNS` (derived from the schema's paths)."""
 
 TIMING_COLUMNS: tuple[str, ...] = ("wall_time", "realtime_factor")
 """Columns that depend on the machine's speed (excluded from reproducibility checks)."""
@@ -96,31 +88,15 @@ FILE_COLUMNS: tuple[str, ...] = (*ALL_COLUMNS, CHECKSUM_COLUMN)
 
 # ---------------------------------------------------------------------------- results.csv
 def flatten_summary(summary: dict[str, Any]) -> dict[str, Any]:
-    """The scalar metrics of a run summary as one flat mapping (keys :data:`METRIC_COLUMNS`).
-
-    ``tracking.pre_failure.X`` becomes ``pre_X``, ``tracking.post_failure.X`` ``post_X``,
-    ``tracking.post_recovery.X`` ``post_recovery_X``, ``lock_transient.peak_X`` ``lock_peak_X``
-    and ``lock_transient.recovery_time`` ``recovery_time``; the other scalars keep their names.
-    From ``failures``: ``guaranteed`` is true when every failure locked inside the certified
+    """The metrics of a run summary as one flat mapping (keys :data:`METRIC_COLUMNS`):
+    :func:`ftcontrol.io.summary_schema.flatten` (``tracking.pre_failure.X`` becomes ``pre_X``,
+    ``tracking.post_failure.X`` ``post_X``, ``tracking.post_recovery.X`` ``post_recovery_X``,
+    ``lock_transient.peak_X`` ``lock_peak_X``, ``lock_transient.recovery_time``
+    ``recovery_time``; ``guaranteed`` is true when every failure locked inside the certified
     ranges of ``ft-limits`` (only the first failure can be: a second one is never certified),
     false when one did not, empty without a certificate or a failure; ``failure_angle`` and
-    ``locked_angle`` (rad) are the first failure's.
-    """
-    flat: dict[str, Any] = {}
-    for phase, prefix in (("pre_failure", "pre_"), ("post_failure", "post_"), ("post_recovery", "post_recovery_")):
-        for k, v in (summary.get("tracking", {}).get(phase) or {}).items():
-            flat[prefix + k] = v
-    for k, v in (summary.get("lock_transient") or {}).items():
-        flat["recovery_time" if k == "recovery_time" else "lock_" + k] = v
-    for k, v in summary.items():
-        if k != "seed" and (v is None or isinstance(v, (bool, int, float))):
-            flat[k] = v
-    fails = summary.get("failures") or []
-    g = [f.get("guaranteed") for f in fails]
-    flat["guaranteed"] = None if not g or all(x is None for x in g) else all(x is True for x in g)
-    if fails:
-        flat["failure_angle"], flat["locked_angle"] = fails[0].get("failure_angle"), fails[0].get("locked_angle")
-    return {k: flat.get(k) for k in METRIC_COLUMNS}
+    ``locked_angle`` (rad) are the first failure's; the other scalars keep their names)."""
+    return flatten(summary)
 
 
 DIVERGED = "diverged at t = "
@@ -151,7 +127,7 @@ def _folder_fingerprint(results: Path) -> str:
     """The fingerprint of the campaign whose ``campaign.json`` sits beside ``results``
     ("" without a readable one: no row then matches a campaign's checksum)."""
     try:
-        man = json.loads(read_in_out_dir(Path(results).parent / "campaign.json"))
+        man = json.loads(read_in_out_dir(Path(results).parent / CAMPAIGN_JSON))
     except (OSError, ValueError, RecursionError, InputError):
         return ""
     return manifest_fingerprint(man) if isinstance(man, dict) else ""
@@ -311,7 +287,7 @@ def campaign_manifest(plan: CampaignPlan) -> dict[str, Any]:
 
 def write_manifest(plan: CampaignPlan) -> Path:
     """Write ``campaign.json`` into the plan's folder unless it exists; returns its path."""
-    path = plan.out_dir / "campaign.json"
+    path = plan.out_dir / CAMPAIGN_JSON
     if not path.exists():
         atomic_write_json(path, campaign_manifest(plan))
     return path
@@ -319,7 +295,7 @@ def write_manifest(plan: CampaignPlan) -> Path:
 
 def read_manifest(out_dir: str | Path) -> dict[str, Any]:
     """The ``campaign.json`` of ``out_dir`` (never read through a link)."""
-    man: dict[str, Any] = json.loads(read_in_out_dir(Path(out_dir) / "campaign.json").decode("utf-8"))
+    man: dict[str, Any] = json.loads(read_in_out_dir(Path(out_dir) / CAMPAIGN_JSON).decode("utf-8"))
     return man
 
 
@@ -355,7 +331,7 @@ def check_resume(plan: CampaignPlan) -> dict[str, Any]:
         scenario, model, package version or other arguments.
     """
     out = plan.out_dir
-    man_path = out / "campaign.json"
+    man_path = out / CAMPAIGN_JSON
     if not os.path.lexists(man_path):
         raise InputError("nothing to resume: no campaign.json (run without --resume)", field=str(out))
     try:
@@ -386,7 +362,7 @@ def prepare_out_dir(plan: CampaignPlan, resume: bool, *, show: bool = False) -> 
         or other arguments. Nothing is modified in these cases.
     """
     out = plan.out_dir
-    man_path, res_path = out / "campaign.json", out / "results.csv"
+    man_path, res_path = out / CAMPAIGN_JSON, out / RESULTS_CSV
     existing = os.path.lexists(man_path) or (os.path.lexists(res_path) and res_path.lstat().st_size > 0)
     if not resume:
         if existing:
@@ -397,7 +373,7 @@ def prepare_out_dir(plan: CampaignPlan, resume: bool, *, show: bool = False) -> 
     scan = scan_results(res_path, {c.cell_id for c in plan.cells}, fp)
     if os.path.lexists(res_path) and not scan.clean:
         if show:
-            print(f"results.csv: kept {len(scan.rows)} valid rows; dropped {scan.damaged} damaged, "
+            print(f"{RESULTS_CSV}: kept {len(scan.rows)} valid rows; dropped {scan.damaged} damaged, "
                   f"{scan.duplicates} duplicated, {scan.unknown} unknown"
                   + ("" if scan.header_ok else "; header restored"))
         rewrite_results(res_path, scan.rows, fp)

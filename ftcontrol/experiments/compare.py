@@ -3,7 +3,8 @@
 For each strategy the scenario is run once (same start, path and failures); the output
 folder (default ``runs/compare-<scenario name>``) receives::
 
-    summary.csv, summary.md          one row per strategy (see COLUMNS)
+    summary.csv, summary.md          one row per strategy (see TABLE: completion and
+                                     recovery side by side)
     <strategy>/run.rrd               Rerun recording (unless --no-log), all with the
                                      application id "ftcontrol" and the recording name
                                      "<scenario> [<strategy>]", so ``rerun */run.rrd``
@@ -30,72 +31,33 @@ from typing import Any
 
 import numpy as np
 
-from ftcontrol.io.filenames import COMPARE_CSV, COMPARE_MD, MIN_R_PNG, RUN_RRD, SUMMARY_JSON, TRACKING_ERROR_PNG, W_PNG
 from ftcontrol.errors import InputError
-from ftcontrol.experiments.compare_plots import FailureMark, print_compare_table, write_plots
+from ftcontrol.experiments.compare_plots import TABLE, FailureMark, TableColumn, print_compare_table, write_plots
 from ftcontrol.experiments.strategy_choice import parse_strategies, resolve_strategies
 from ftcontrol.io.atomic import atomic_write_text
+from ftcontrol.io.filenames import COMPARE_CSV, COMPARE_MD, MIN_R_PNG, RUN_RRD, SUMMARY_JSON, TRACKING_ERROR_PNG, W_PNG
 from ftcontrol.io.summary import csv_value
 from ftcontrol.sim.scenario import Scenario
 from ftcontrol.sim.simulation import build_simulation
 
 __all__ = [
     "COLUMNS",
+    "TABLE",
+    "TableColumn",
     "compare_strategies",
     "parse_strategies",
     "resolve_strategies",
     "summary_row",
 ]
 
-COLUMNS: tuple[tuple[str, str], ...] = (
-    ("strategy", "strategy"),
-    ("task_completed", "task completed"),
-    ("pre_rms_position_mm", "pre rms pos (mm)"),
-    ("pre_max_position_mm", "pre max pos (mm)"),
-    ("post_rms_position_mm", "post rms pos (mm)"),
-    ("post_max_position_mm", "post max pos (mm)"),
-    ("max_orientation_rad", "max ori (rad)"),
-    ("min_r_pre_failure", "min r pre"),
-    ("min_r_at_failure", "min r at failure"),
-    ("failed_joint_r_at_failure", "r_i at failure"),
-    ("failed_joint_w_at_failure", "w_i at failure"),
-    ("final_min_r", "final min r"),
-    ("final_w", "final w"),
-    ("slack_solves", "slack solves"),
-    ("joint_limit_steps", "limit steps"),
-    ("realtime_factor", "x real time"),
-)
-"""(csv column, human heading) of the comparison table, in order."""
+COLUMNS: tuple[tuple[str, str], ...] = tuple((c.name, c.heading) for c in TABLE)
+"""(csv column, human heading) of the comparison table, in order (derived from :data:`TABLE`)."""
 
 
 # ---------------------------------------------------------------------------- rows
-def _mm(x: Any) -> float | None:
-    return None if x is None else float(x) * 1e3
-
-
 def summary_row(summary: dict[str, Any]) -> dict[str, Any]:
     """One comparison-table row (keys: the csv columns of :data:`COLUMNS`) from a run summary."""
-    pre = summary["tracking"]["pre_failure"]
-    post = summary["tracking"]["post_failure"]
-    oris = [v for v in (pre.get("max_orientation"), post.get("max_orientation")) if v is not None]
-    return {
-        "strategy": summary["strategy"],
-        "task_completed": bool(summary["task_completed"]),
-        "pre_rms_position_mm": _mm(pre["rms_position"]),
-        "pre_max_position_mm": _mm(pre["max_position"]),
-        "post_rms_position_mm": _mm(post["rms_position"]),
-        "post_max_position_mm": _mm(post["max_position"]),
-        "max_orientation_rad": max(oris) if oris else None,
-        "min_r_pre_failure": summary["min_r_pre_failure"],
-        "min_r_at_failure": summary.get("min_r_at_failure"),
-        "failed_joint_r_at_failure": summary["failed_joint_r_at_failure"],
-        "failed_joint_w_at_failure": summary["failed_joint_w_at_failure"],
-        "final_min_r": summary["final_min_r"],
-        "final_w": summary["final_w"],
-        "slack_solves": int(summary["slack_solves"]),
-        "joint_limit_steps": int(summary["joint_limit_steps"]),
-        "realtime_factor": summary["realtime_factor"],
-    }
+    return {c.name: c.value(summary) for c in TABLE}
 
 
 def _cell(v: Any) -> str:
@@ -139,7 +101,6 @@ _Result = tuple[dict[str, Any], dict[str, np.ndarray]]
 def _run_one(payload: _Payload) -> _Result:
     """Run one strategy (picklable entry point for worker processes)."""
     from ftcontrol.experiments.runner import run_scenario
-
     from ftcontrol.io.signals import busy
 
     data, source, strategy, out, log, recording_name = payload
@@ -202,7 +163,8 @@ def compare_strategies(
     first = results[names[0]][0]
     failures = [FailureMark(f["joint"], float(f["time"]), float(f["detected_time"])) for f in first["failures"]]
     has_ori = any(np.any(np.isfinite(results[s][1]["ori_err"])) for s in names)
-    write_plots(out_dir, {s: results[s][1] for s in names}, failures, scenario.display_name, has_ori)
+    write_plots(out_dir, {s: results[s][1] for s in names}, failures, scenario.display_name, has_ori,
+                {s: results[s][0] for s in names})
     if show:
         print_compare_table(rows, title)
         print(f"wrote {out_dir / COMPARE_CSV}, {out_dir / COMPARE_MD}, {MIN_R_PNG}, {W_PNG}, {TRACKING_ERROR_PNG}, "

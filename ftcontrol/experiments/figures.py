@@ -41,9 +41,9 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from ftcontrol.io.filenames import FIG3_PNG, FIG4_PNG, PLANAR_GRID_CSV
 from ftcontrol.core.measures import DEFAULT_RTOL
 from ftcontrol.io.atomic import atomic_path
+from ftcontrol.io.filenames import FIG3_PNG, FIG4_PNG, PLANAR_GRID_CSV
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes

@@ -15,8 +15,8 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
-from ftcontrol.io.filenames import CAMPAIGN_JSON, SUMMARY_JSON
 from ftcontrol.errors import InputError
+from ftcontrol.io.filenames import CAMPAIGN_JSON, SUMMARY_JSON
 from ftcontrol.io.outdir import OutputLock, check_out_dir, claim_out_dir, default_out_dir, latest_dir, safe_label
 from ftcontrol.io.signals import exit_status
 

@@ -11,18 +11,18 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from ftcontrol.io.filenames import PARTIAL_RRD, RUN_RRD, SUMMARY_JSON
 from ftcontrol.control.limits import Limit
 from ftcontrol.errors import SimulationDiverged
-from ftcontrol.sim.feasibility import run_warnings
-from ftcontrol.sim.start_search import start_measure
-from ftcontrol.sim.trace import RunTrace
-from ftcontrol.sim.scenario import Scenario
-from ftcontrol.sim.run_state import RunCheckpoint
-from ftcontrol.sim.simulation import Simulation, build_simulation
 from ftcontrol.io.atomic import atomic_write_json
+from ftcontrol.io.filenames import PARTIAL_RRD, RUN_RRD, SUMMARY_JSON
 from ftcontrol.io.signals import Interrupted, deferred, pending, raise_if_pending
 from ftcontrol.io.summary import summarize
+from ftcontrol.sim.feasibility import run_warnings
+from ftcontrol.sim.run_state import RunCheckpoint
+from ftcontrol.sim.scenario import Scenario
+from ftcontrol.sim.simulation import Simulation, build_simulation
+from ftcontrol.sim.start_search import start_measure
+from ftcontrol.sim.trace import RunTrace
 
 if TYPE_CHECKING:
     from ftcontrol.io.recording import RunRecording

@@ -15,7 +15,6 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
-from ftcontrol.io.filenames import RESULTS_CSV
 from ftcontrol.errors import InputError
 from ftcontrol.experiments.campaign.cells import cell_scenario, run_cell, run_cell_payload, sharing_order
 from ftcontrol.experiments.campaign.plan import CampaignPlan, Cell
@@ -32,6 +31,7 @@ from ftcontrol.experiments.campaign.store import (
 )
 from ftcontrol.experiments.workers import start_method as workers_start_method
 from ftcontrol.experiments.workers import start_pool, stop_pool
+from ftcontrol.io.filenames import RESULTS_CSV
 from ftcontrol.io.outdir import locked
 from ftcontrol.io.signals import deferred
 

@@ -16,7 +16,6 @@ from typing import Any
 
 import numpy as np
 
-from ftcontrol.io.filenames import REPORT_JSON, REPORT_MD, RESULTS_CSV, TOLERANCE_CURVE_PNG, heatmap_name
 from ftcontrol.experiments.campaign.evaluation import (
     arm_label,
     campaign_evaluation,
@@ -29,6 +28,7 @@ from ftcontrol.experiments.campaign.heatmaps import cell_coordinates, heatmap_gr
 from ftcontrol.experiments.campaign.statistics import mcnemar_exact_p
 from ftcontrol.experiments.campaign.store import flag, is_diverged, num, read_manifest, read_results
 from ftcontrol.io.atomic import atomic_write_text
+from ftcontrol.io.filenames import REPORT_JSON, REPORT_MD, RESULTS_CSV, TOLERANCE_CURVE_PNG, heatmap_name
 
 __all__ = ["REPORT_HEADINGS", "campaign_family", "rank_strategies", "sign_test_p", "strategy_stats", "write_report"]
 
@@ -191,7 +191,7 @@ def _fmt(x: float, digits: int = 3) -> str:
 
 
 REPORT_HEADINGS: tuple[str, ...] = (
-    "rank", "strategy", "failure cells", "completed after failure", "recovered after failure", "completed, no failure", "median post max err (mm)",
+    "rank", "rank by recovery", "strategy", "failure cells", "completed after failure", "recovered after failure", "completed, no failure", "median post max err (mm)",
     "p95 post max err (mm)", "median r_i at failure", "worst r_i at failure", "worst w_i at failure",
     "median min r at failure", "joint-limit steps", "slack solves",
 )
@@ -215,10 +215,12 @@ def rank_strategies(stats: dict[str, StrategyStats], endpoint: str = "completion
     return sorted(stats, key=rank_key)
 
 
-def _table_row(rank: int, st: StrategyStats) -> list[str]:
-    """One row of the per-strategy table, formatted (columns :data:`REPORT_HEADINGS`)."""
+def _table_row(rank: int, st: StrategyStats, recovery_rank: int | None = None) -> list[str]:
+    """One row of the per-strategy table, formatted (columns :data:`REPORT_HEADINGS`):
+    ``rank`` by completion, ``recovery_rank`` by recovery (both endpoints side by side)."""
     return [
-        str(rank), st.strategy, str(st.failure_cells),
+        str(rank), "-" if recovery_rank is None or not math.isfinite(st.recovery_rate) else str(recovery_rank),
+        st.strategy, str(st.failure_cells),
         f"{100 * st.completion_rate:.1f}%" if math.isfinite(st.completion_rate) else "-",
         f"{100 * st.recovery_rate:.1f}%" if math.isfinite(st.recovery_rate) else "-",
         f"{100 * st.nominal_completion_rate:.0f}%" if math.isfinite(st.nominal_completion_rate) else "-",
@@ -252,6 +254,7 @@ def _table_lines(table_rows: list[list[str]], ranking: list[str], by_recovery: l
     return [
         "## Per strategy",
         "",
+        "Rows in the order of the completion ranking, with the rank by recovery beside it. "
         "Completion and errors over the cells with a failure; 'recovered after failure': within "
         "tolerance once the recovery window has passed, over the cells where that could be judged "
         "(a run that ends inside the window with the task lost is not judged); 'completed, no failure' is the "
@@ -279,7 +282,7 @@ def _table_lines(table_rows: list[list[str]], ranking: list[str], by_recovery: l
 
 
 _SHORT: tuple[tuple[str, str], ...] = (
-    ("#", ""), ("strategy", ""), ("cells", "failure cells"), ("done", "completed after a failure"),
+    ("#", "rank by completion after a failure"), ("#rec", "rank by recovery"), ("strategy", ""), ("cells", "failure cells"), ("done", "completed after a failure"),
     ("rec", "recovered after a failure (judged cells)"),
     ("nom", "completed with no failure"), ("err50", "median post-failure max position error, mm"),
     ("err95", "its 95th percentile, mm"), ("r_f50", "median failed-joint r_i at the failure"),
@@ -415,9 +418,11 @@ def write_report(out_dir: str | Path, *, show: bool = False) -> Path:
     stats = {s: strategy_stats(s, by[s]) for s in strategies}
     ranking = rank_strategies(stats)
     by_recovery = rank_strategies(stats, "recovery")
-    table_rows = [_table_row(i, stats[s]) for i, s in enumerate(ranking, 1)]
+    rec_rank = {s: i for i, s in enumerate(by_recovery, 1)}
+    table_rows = [_table_row(i, stats[s], rec_rank[s]) for i, s in enumerate(ranking, 1)]
     joints_order = list(man.get("joints_of_arm", args["joints"]))
-    scale = shared_scale([heatmap_grid(by[s], joints_order, args["times"])[2] for s in strategies], rows)
+    scale = shared_scale([heatmap_grid(by[s], joints_order, args["times"], e)[2] for s in strategies
+                          for e in ("completion", "recovery")], rows)
     heat = [write_heatmap(out / heatmap_name(s), s, by[s], joints_order, args["times"], scale)
             for s in strategies]
     lines = _header_lines(man, len(every)) + _diverged_lines(diverged) + _table_lines(table_rows, ranking, by_recovery)

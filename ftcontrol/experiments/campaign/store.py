@@ -16,10 +16,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ftcontrol.io.filenames import CAMPAIGN_JSON, RESULTS_CSV
 from ftcontrol.errors import InputError
 from ftcontrol.experiments.campaign.plan import CampaignPlan, Cell
 from ftcontrol.io.atomic import atomic_write_json, atomic_write_text
+from ftcontrol.io.filenames import CAMPAIGN_JSON, RESULTS_CSV
 from ftcontrol.io.outdir import open_in_out_dir, read_in_out_dir
 from ftcontrol.io.summary import csv_value
 from ftcontrol.io.summary_schema import RESULT_COLUMNS, flatten

@@ -43,6 +43,28 @@ where it is redundant (the iiwa under the position task) the self-motion manifol
 sampled, and the certificate is as good as its samples. A joint that is not certified in
 ``B0`` (for example the elbow of the iiwa under the pose task, structurally intolerant)
 is reported uncovered with the reason; its range is still grown with the others.
+
+What the campaigns' certificate certifies (:data:`FT_SEARCH`, the settings of
+``strategy = "ft-limits"``): a grid of ``resolution = 0.1`` rad, ``failure_points = 4``
+(five failure points with the path's end), ``trace_points = 16``, ``seeds = 2`` and
+``window = 0.6``: lock angles are tabulated, and the box may grow, only up to 0.6 rad beyond
+the nominal sweep (rounded inwards to the grid). So:
+
+* **sound** at those points: every grid angle of ``[a_i, b_i]`` at each of the five failure
+  points passes step 3 (the planar oracle, ``tests/sim/test_ft_limits.py``, also finds no
+  violation for these settings on a grid 5x finer and at 97 failure points);
+* **maximal only where it says so**: :attr:`FTCertificate.bounds` tells, per side, why it
+  stopped. A ``"certificate"`` side is maximal at the grid's resolution (one more step fails
+  step 3; on the planar 3R the oracle finds a violation two steps out); a ``"window"`` side
+  is where the search stopped looking and may be widened (on ``campaign_planar3r_ft.toml``
+  4 of the 6 sides are ``"window"`` sides, and the oracle finds no violation two grid steps
+  beyond them); a ``"real limit"`` side cannot grow;
+* **exact membership**: a failure is ``guaranteed`` (:meth:`FTCertificate.contains`) only
+  when the joint is covered and its lock angle lies in ``[a_i, b_i]`` with no tolerance.
+
+The maximal box of the docs (every side ``"certificate"`` or ``"real limit"``) is what
+``certify_limits(..., window=None)`` searches, at a higher cost (the whole real range is
+tabulated).
 """
 
 from __future__ import annotations
@@ -66,7 +88,8 @@ FloatArray = NDArray[np.float64]
 
 FT_SEARCH: dict[str, Any] = {"resolution": 0.1, "failure_points": 4, "trace_points": 16, "seeds": 2, "window": 0.6}
 """The search settings the simulation uses for ``strategy = "ft-limits"`` (a few seconds per
-arm on one core; the tests check finer settings against a closed-form oracle)."""
+arm on one core). What they certify, and where the box is not maximal: the module docstring;
+the tests check these settings and finer ones against a closed-form oracle."""
 
 _TOL = 1e-8  # task error (Jacobian units) at which the inverse kinematics has converged
 _MARGIN = 1e-3  # rad kept inside the real ranges by the inverse kinematics
@@ -91,6 +114,12 @@ class FTCertificate:
         solutions: distinct reduced-arm solutions found; ``nonviable``: how many of them cannot
             continue (those the ranges must exclude).
         nominal_sweep: ``(n, 2)`` the nominal motion's joint sweep (rad).
+        bounds: ``(n, 2)`` why each side of each range stopped growing: ``"certificate"``
+            (one more grid step fails step 3: the side is maximal at the grid's
+            resolution, for the failure points checked), ``"window"`` (the search's
+            ``window`` ends there: the range may be extendable) or ``"real limit"`` (the
+            grid ends at the joint's real limit); ``"none"`` without a nominal motion.
+        window: the search window (rad beyond the nominal sweep; None: the real range).
     """
 
     joint_names: tuple[str, ...]
@@ -106,20 +135,23 @@ class FTCertificate:
     solutions: int
     nonviable: int
     nominal_sweep: tuple[tuple[float, float], ...]
+    bounds: tuple[tuple[str, str], ...] = ()
+    window: float | None = None
 
     @property
     def exists(self) -> bool:
         """Whether any joint is covered."""
         return any(self.covered)
 
-    def contains(self, index: int, angle: float, tol: float = 1e-2) -> bool:
+    def contains(self, index: int, angle: float) -> bool:
         """Whether a lock of joint ``index`` at ``angle`` (rad) is guaranteed: the joint is
-        covered and ``a_i - tol <= angle <= b_i + tol`` (``tol`` absorbs the box limit's
-        overshoot)."""
+        covered and ``a_i <= angle <= b_i`` exactly. No tolerance: the table holds no lock
+        angle outside ``[a_i, b_i]``, so a lock the servo lets overshoot the box limit, by
+        however little, is not certified."""
         if not self.covered[index] or not math.isfinite(angle):
             return False
         lo, hi = self.ranges[index]
-        return lo - tol <= angle <= hi + tol
+        return lo <= angle <= hi
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-ready dict (radians)."""
@@ -137,7 +169,17 @@ class FTCertificate:
             "solutions": self.solutions,
             "nonviable": self.nonviable,
             "nominal_sweep": [list(r) for r in self.nominal_sweep],
+            "bounds": [list(b) for b in self.bounds],
+            "window": self.window,
         }
+
+
+def _ik_limits(kin: ArmKinematics) -> tuple[FloatArray, FloatArray]:
+    """The joint range the inverse kinematics keeps to (rad): the real one, ``_MARGIN`` inside
+    (``+-pi`` for an unlimited joint)."""
+    rng = kin.range
+    return (np.where(np.isfinite(rng[:, 0]), rng[:, 0] + _MARGIN, -math.pi),
+            np.where(np.isfinite(rng[:, 1]), rng[:, 1] - _MARGIN, math.pi))
 
 
 class _IK:
@@ -146,9 +188,7 @@ class _IK:
     def __init__(self, kin: ArmKinematics) -> None:
         self.kin = kin
         self.data = mujoco.MjData(kin.model)
-        rng = kin.range
-        self.lo = np.where(np.isfinite(rng[:, 0]), rng[:, 0] + _MARGIN, -math.pi)
-        self.hi = np.where(np.isfinite(rng[:, 1]), rng[:, 1] - _MARGIN, math.pi)
+        self.lo, self.hi = _ik_limits(kin)
         self.rows = list(kin.task.rows)
         self.evals = 0
 
@@ -419,7 +459,7 @@ def certify_limits(
     if table is None or box is None:
         why = "the arm cannot follow the path from its start within its real limits"
         return FTCertificate(kin.joint_names, real, real, (False,) * kin.n, (why,) * kin.n, resolution, failure_points,
-                             trace_points, seeds, 0, 0, 0, real)
+                             trace_points, seeds, 0, 0, 0, real, (("none", "none"),) * kin.n, window)
     bad0 = _uncovered(table, box)
     box = _grow(table, box, ~bad0)
     reasons = tuple(_reason(kin, table, i) if bad0[i] else "" for i in range(kin.n))
@@ -427,7 +467,22 @@ def certify_limits(
     sweep = tuple((float(table.nominal[:, j].min()), float(table.nominal[:, j].max())) for j in range(kin.n))
     return FTCertificate(kin.joint_names, ranges, real, tuple(bool(not b) for b in bad0), reasons, resolution,
                          failure_points, trace_points, seeds, table.cells, int(table.viable.size),
-                         int((~table.viable).sum()), sweep)
+                         int((~table.viable).sum()), sweep, _bounds(table, box, resolution, _ik_limits(kin)), window)
+
+
+def _bounds(table: LimitTable, box: NDArray[np.int64], resolution: float,
+            limits: tuple[FloatArray, FloatArray]) -> tuple[tuple[str, str], ...]:
+    """Why each side of ``box`` stopped (see :attr:`FTCertificate.bounds`): a side inside its
+    grid was refused by step 3; a side at its grid's end stopped at the real limit when one
+    more grid step would leave the real range, else at the search window."""
+    out = []
+    for j, g in enumerate(table.grid):
+        lo_side = "certificate" if box[j, 0] > 0 else (
+            "real limit" if g[0] - resolution < limits[0][j] else "window")
+        hi_side = "certificate" if box[j, 1] < g.size - 1 else (
+            "real limit" if g[-1] + resolution > limits[1][j] else "window")
+        out.append((lo_side, hi_side))
+    return tuple(out)
 
 
 def _reason(kin: ArmKinematics, table: LimitTable, i: int) -> str:

@@ -161,3 +161,73 @@ def test_certificate_is_reproducible_and_serialisable(planar: tuple) -> None:
     d = cert.to_dict()
     assert d["resolution"] == 0.1 and d["failure_points"] == 8 and len(d["ranges"]) == 3
     assert cert.contains(0, float(np.mean(cert.ranges[0]))) and not cert.contains(0, cert.ranges[0][1] + 0.1)
+
+
+# ---------------------------------------------------------------------------- the campaigns' settings
+@pytest.fixture(scope="module")
+def campaign_certs() -> dict[str, tuple]:
+    """FT_SEARCH (what ``strategy = "ft-limits"`` uses) on the two planar campaign scenarios."""
+    from ftcontrol.sim.ft_limits import FT_SEARCH
+
+    out = {}
+    for name in ("campaign_planar3r_ft.toml", "campaign_planar3r.toml"):
+        sim = build_simulation(load_scenario(SCENARIOS / name))
+        cert = certify_limits(sim.kinematics, sim.path, sim.q0, **FT_SEARCH)
+        points = np.array([sim.path.sample(t).position[:2] for t in np.linspace(0, sim.path.duration, 97)])
+        out[name] = (cert, points)
+    return out
+
+
+def test_campaign_certificate_is_sound_against_the_closed_form_oracle(campaign_certs: dict[str, tuple]) -> None:
+    """The campaigns' certificate (window 0.6 rad, 4 failure points) keeps its promise on a
+    grid 5x finer and at 97 failure points, from both planar campaign starts."""
+    cert, points = campaign_certs["campaign_planar3r_ft.toml"]
+    assert cert.covered == (True, True, True)
+    assert oracle_violations(cert, points) == []
+    cert, points = campaign_certs["campaign_planar3r.toml"]
+    assert cert.covered == (True, False, True)  # j2: no certificate from q = (0, 1.5, -1)
+    assert oracle_violations(cert, points) == []
+
+
+def _widened(cert: FTCertificate, j: int, side: int, steps: int = 2) -> FTCertificate | None:
+    r = np.array(cert.ranges)
+    r[j, side] += (-steps if side == 0 else steps) * cert.resolution
+    if abs(r[j, side]) >= LIM:
+        return None
+    return FTCertificate(**{**cert.__dict__, "ranges": tuple(map(tuple, r))})
+
+
+def test_campaign_certificate_bounds_say_which_sides_are_maximal(campaign_certs: dict[str, tuple]) -> None:
+    """``bounds`` tells the truth per side: a "certificate" side breaks the oracle two grid
+    steps out (maximal); a "window" side is where the 0.6 rad window ends (from
+    campaign_planar3r_ft.toml 4 of the 6 sides, and the oracle finds no violation two steps
+    beyond them: the box is not maximal there, and says so)."""
+    from ftcontrol.sim.ft_limits import FT_SEARCH
+
+    cert, points = campaign_certs["campaign_planar3r_ft.toml"]
+    assert cert.window == FT_SEARCH["window"]
+    sides = [(j, s, cert.bounds[j][s]) for j in range(3) for s in (0, 1)]
+    assert sum(b == "window" for *_, b in sides) == 4
+    sweep = np.array(cert.nominal_sweep)
+    for j, s, why in sides:
+        wider = _widened(cert, j, s)
+        assert wider is not None
+        if why == "certificate":
+            assert oracle_violations(wider, points, factor=2), (j, s)
+        else:
+            assert why == "window"
+            edge = sweep[j, s] + (-1 if s == 0 else 1) * cert.window
+            assert abs(cert.ranges[j][s] - edge) < cert.resolution + 1e-9, (j, s)  # the last grid angle inside
+            assert oracle_violations(wider, points, factor=2) == [], (j, s)
+
+
+def test_guaranteed_is_exact_at_the_certified_range() -> None:
+    """A lock is guaranteed inside [a_i, b_i] only: no slack outside the range (the old
+    ``contains`` accepted locks up to 0.01 rad outside it)."""
+    cert = FTCertificate(("j1", "j2"), ((-0.5, 0.7), (1.0, 2.0)), ((-3.0, 3.0),) * 2, (True, False), ("", "no"),
+                         0.1, 4, 16, 2, 0, 0, 0, ((0.0, 0.1),) * 2)
+    assert cert.contains(0, -0.5) and cert.contains(0, 0.7) and cert.contains(0, 0.1)
+    assert not cert.contains(0, 0.7 + 1e-9) and not cert.contains(0, -0.5 - 1e-9)
+    assert not cert.contains(0, 0.705) and not cert.contains(0, -0.509)
+    assert not cert.contains(1, 1.5)  # not covered
+    assert not cert.contains(0, float("nan"))

@@ -1,6 +1,7 @@
 """Campaign heat maps: one PNG per arm, completion and recovery side by side. Each panel is
 failed joint(s) x failure time: the left one coloured by the post-failure max position
-error (mm, mean over seeds; ``*`` marks cells where the task was not completed), the right
+error (mm, mean over the cell's runs, i.e. seeds and task variants; ``*`` marks cells where
+the task was not completed in some run), the right
 one by the post-recovery max position error (the errors once the recovery window has
 passed; ``*``: not recovered, ``n/j``: not judged, the run ended inside the window with the
 task lost), both on one logarithmic colour scale shared by every arm of the campaign, with
@@ -156,7 +157,8 @@ def write_heatmap(path: Path, strategy: str, rows: Sequence[Row], joints_order: 
     if sc.tolerance_mm is not None:
         cb.ax.axhline(sc.tolerance_mm, color="red", lw=2)
         cb.ax.text(1.05, sc.tolerance_mm, " tol", color="red", fontsize=7, va="center", transform=cb.ax.get_yaxis_transform())
-    fig.suptitle(f"{strategy}: mean over seeds; one colour scale for all arms", fontsize=9)
+    fig.suptitle(f"{strategy}: mean over the cell's runs (seeds, task variants); * if any run failed; "
+                 "one colour scale for all arms", fontsize=9)
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=110)
     return Path(path)

@@ -319,10 +319,10 @@ def significance_lines(report: dict[str, Any]) -> list[str]:
                            f"at {SIGNIFICANCE} (cluster level, Holm)")
             line = (f"- {a} vs {b}: completion {a} - {b} = {_effect_text(p['effect'])}; {_test_text(p)}; "
                     f"{_mcnemar_text(p, a, b)}: {verdict}.")
-            r = p.get("recovery")
-            if r is not None and r["cells"]:
-                line += (f" Recovery: {a} - {b} = {_effect_text(r['effect'])} over {r['cells']} judged cells; "
-                         f"{_test_text(r)}; McNemar Holm-adjusted p = {r['holm_p']:.3g} (raw {r['mcnemar_p']:.3g}).")
+            rec = p.get("recovery")  # the pair's recovery figures
+            if rec is not None and rec["cells"]:
+                line += (f" Recovery: {a} - {b} = {_effect_text(rec['effect'])} over {rec['cells']} judged cells; "
+                         f"{_test_text(rec)}; McNemar Holm-adjusted p = {rec['holm_p']:.3g} (raw {rec['mcnemar_p']:.3g}).")
             lines.append(line)
     return lines
 

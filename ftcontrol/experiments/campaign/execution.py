@@ -120,7 +120,7 @@ def _execute(plan: CampaignPlan, todo: list[Cell], workers: int, backend: str, a
     total = len(plan.cells)
     if show:
         print(f"{plan.scenario.display_name}: {total} cells ({total - len(todo)} already done), "
-              f"{workers} worker(s), backend {backend}; results in {out / 'results.csv'}")
+              f"{workers} worker(s), backend {backend}; results in {out / RESULTS_CSV}")
     bar = _progress()
     bar.disable = not show
     try:

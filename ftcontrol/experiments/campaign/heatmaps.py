@@ -153,10 +153,11 @@ def write_heatmap(path: Path, strategy: str, rows: Sequence[Row], joints_order: 
     axes[0].set_ylabel("failed joint(s)")
     assert im is not None
     cb = fig.colorbar(im, ax=list(axes), shrink=0.95)
-    cb.set_label("max position error (mm, log)", fontsize=8)
+    label = "max position error (mm, log)"
     if sc.tolerance_mm is not None:
         cb.ax.axhline(sc.tolerance_mm, color="red", lw=2)
-        cb.ax.text(1.05, sc.tolerance_mm, " tol", color="red", fontsize=7, va="center", transform=cb.ax.get_yaxis_transform())
+        label += f"\nred line: tolerance {sc.tolerance_mm:g} mm"
+    cb.set_label(label, fontsize=8)
     fig.suptitle(f"{strategy}: mean over the cell's runs (seeds, task variants); * if any run failed; "
                  "one colour scale for all arms", fontsize=9)
     with atomic_path(path) as tmp:

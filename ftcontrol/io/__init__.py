@@ -16,6 +16,7 @@ if TYPE_CHECKING:
     from ftcontrol.io.dh_mjcf import dh_to_mjcf, write_dh_model
     from ftcontrol.io.dh_table import DHRow, DHTable, dh_forward, dh_transform, read_dh_table
     from ftcontrol.io.summary import SUMMARY_FORMAT, csv_value, summarize, tracking_stats
+    from ftcontrol.io.summary_schema import Summary, read_summary
     from ftcontrol.io.recording_schema import APPLICATION_ID, ENTITY_PATHS, INCOMPLETE_MESSAGE, TIMELINE
     from ftcontrol.io.recording import RecordingMeta, RecordingWriteError, RunRecording, open_recording, write_recording
     from ftcontrol.io.rerun_live import spawn_viewer
@@ -40,6 +41,8 @@ _LAZY: dict[str, str] = {
     "csv_value": "ftcontrol.io.summary",
     "summarize": "ftcontrol.io.summary",
     "tracking_stats": "ftcontrol.io.summary",
+    "Summary": "ftcontrol.io.summary_schema",
+    "read_summary": "ftcontrol.io.summary_schema",
     "APPLICATION_ID": "ftcontrol.io.recording_schema",
     "ENTITY_PATHS": "ftcontrol.io.recording_schema",
     "INCOMPLETE_MESSAGE": "ftcontrol.io.recording_schema",
@@ -70,6 +73,7 @@ __all__ = [
     "RecordingMeta",
     "RecordingWriteError",
     "RunRecording",
+    "Summary",
     "TextLogEntry",
     "atomic_path",
     "atomic_write_bytes",
@@ -83,6 +87,7 @@ __all__ = [
     "open_recording",
     "read_dh_table",
     "read_series",
+    "read_summary",
     "read_text_log",
     "read_text_log_entries",
     "spawn_viewer",

@@ -181,7 +181,14 @@ def test_every_summary_key_the_printouts_read_is_in_the_schema() -> None:
     assert {"task_completed", "failures", "tracking.pre_failure", "tolerance"} <= top
     for path in top:
         field_info(path)  # KeyError if not in the schema
-    assert _row_keys(analysis.print_summary, {"f"}) <= set(FailureRecord.model_fields)
+    from ftcontrol.experiments import compare
+
+    top |= _row_keys(compare.compare_strategies, {"first"})
+    assert "failures" in top
+    for path in top:
+        field_info(path)
+    failure_keys = _row_keys(analysis.print_summary, {"f"}) | _row_keys(compare.compare_strategies, {"f"})
+    assert {"joint", "detected_time"} <= failure_keys <= set(FailureRecord.model_fields)
     assert _row_keys(analysis._tracking, {"st"}) <= set(TrackingStats.model_fields)
 
 

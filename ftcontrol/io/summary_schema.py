@@ -182,8 +182,10 @@ class Summary(BaseModel):
         "subset of the post-failure steps), else null if no step is left after the windows (the run ended inside a "
         "window with the task lost: not judged), else the task_completed test on post_recovery; false for an "
         "interrupted run; null without a failure")
-    recovery_window: float = _f("seconds after each failure's detection excluded from post_recovery", "s")
-    start_measure: float | None = _f("the strategy's measure at the start configuration (null: it has none)")
+    recovery_window: float = _f(
+        "seconds after each failure's detection excluded from post_recovery ([path].recovery_window, default 0.5)", "s")
+    start_measure: float | None = _f(
+        "the strategy's measure at the start configuration, in the strategy's own units (null: it has none)")
     max_joint_speed: list[float] | None = _f(
         "per joint (order of joints), the largest |qdot_i| over the run's physics steps (null: no step run)", "rad/s")
     status: Literal["running", "complete", "interrupted", "diverged", "failed"] = _f(

@@ -1,11 +1,15 @@
 """What ``ftcontrol compare`` shows: the terminal table and the PNG plots.
 
-The table (:func:`print_compare_table`) uses short headers with a legend and splits its
-columns into groups that fit the terminal (100 columns when not a terminal); the files
-(``summary.csv``, ``summary.md``) keep the full values. The plots (:func:`write_plots`) draw
-one line per strategy, each with its own colour, line style and marker so strategies whose
-curves coincide stay distinguishable, and mark each failure at its time (solid) and, when
-detection is delayed, at its detection (dotted).
+The table's columns are :data:`TABLE`: summary paths of the schema
+(:mod:`ftcontrol.io.summary_schema`) with their headings, completion and recovery side by
+side; it gives the files' columns (``summary.csv``, ``summary.md``, full values) and the
+printed table (:func:`print_compare_table`: short headers with a legend, split into column
+groups that fit the terminal, 100 columns when not a terminal). The plots
+(:func:`write_plots`) draw one line per strategy, each with its own colour, line style and
+marker so strategies whose curves coincide stay distinguishable, and mark each failure at
+its time (solid) and, when detection is delayed, at its detection (dotted); the tracking
+error plot also draws the tolerances, shades the recovery windows and says in the legend
+whether each strategy completed and recovered the task.
 """
 
 from __future__ import annotations
@@ -102,6 +106,7 @@ TABLE: tuple[TableColumn, ...] = (
 )
 """The comparison table (``summary.csv``, ``summary.md``, the printed table), in order:
 completion and recovery side by side."""
+
 
 def _fmt(c: TableColumn) -> Callable[[Any], str]:
     if c.paths == ("strategy",):

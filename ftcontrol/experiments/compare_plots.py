@@ -157,10 +157,6 @@ def _plot(path: Path, series: dict[str, dict[str, np.ndarray]], failures: Sequen
             ax.plot(s["t"], s[key] * scale, label=(labels or {}).get(strat, strat), color=colours[i], ls=_STYLES[i % len(_STYLES)],
                     lw=2.2 - 0.15 * (i % 5), marker=_MARKERS[i % len(_MARKERS)], ms=4,
                     markevery=(max(n // 12, 1) * i // max(len(series), 1), max(n // 12, 1)) if n else None)
-        if tolerances and key in tolerances:
-            ax.axhline(tolerances[key] * scale, color="red", ls="--", lw=1.0, alpha=0.8)
-            ax.annotate("tolerance", xy=(0.0, tolerances[key] * scale), xycoords=("axes fraction", "data"),
-                        xytext=(3, 2), textcoords="offset points", fontsize=7, color="red")
         for f in failures:
             if window:
                 ax.axvspan(f.detected, f.detected + window, color="0.5", alpha=0.15, lw=0)
@@ -178,6 +174,8 @@ def _plot(path: Path, series: dict[str, dict[str, np.ndarray]], failures: Sequen
                 ax.set_yscale("log")
                 ax.set_ylim(bottom=max(np.percentile(pos, 5) / 3, 1e-4))
                 ylabel += ", log scale"
+        if tolerances and key in tolerances:
+            _tolerance_line(ax, tolerances[key] * scale, ylabel)
         ax.set_ylabel(ylabel)
         ax.grid(True, alpha=0.3)
     axes[-1, 0].set_xlabel("simulated time t (s)")
@@ -187,6 +185,20 @@ def _plot(path: Path, series: dict[str, dict[str, np.ndarray]], failures: Sequen
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=110)
     return path
+
+
+def _tolerance_line(ax: Any, tol: float, ylabel: str) -> None:
+    """The tolerance as a dashed red line; on a linear axis whose data stay far below it, a
+    note instead (the line would flatten the curves)."""
+    lo, hi = ax.get_ylim()
+    unit = ylabel.split("(", 1)[1].split(")", 1)[0] if "(" in ylabel else ""
+    if ax.get_yscale() == "linear" and tol > 2 * hi:
+        ax.annotate(f"tolerance {tol:g} {unit}: above this range", xy=(0.0, 1.0), xycoords="axes fraction",
+                    xytext=(3, -10), textcoords="offset points", fontsize=7, color="red")
+        return
+    ax.axhline(tol, color="red", ls="--", lw=1.0, alpha=0.8)
+    ax.annotate("tolerance", xy=(0.0, tol), xycoords=("axes fraction", "data"), xytext=(3, 2),
+                textcoords="offset points", fontsize=7, color="red")
 
 
 def _outcome(done: bool | None, recovered: bool | None) -> str:

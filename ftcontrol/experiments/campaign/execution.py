@@ -31,6 +31,7 @@ from ftcontrol.experiments.campaign.store import (
 )
 from ftcontrol.experiments.workers import start_method as workers_start_method
 from ftcontrol.experiments.workers import start_pool, stop_pool
+from ftcontrol.io.filenames import RESULTS_CSV
 from ftcontrol.io.outdir import locked
 from ftcontrol.io.signals import deferred
 
@@ -115,11 +116,11 @@ def _execute(plan: CampaignPlan, todo: list[Cell], workers: int, backend: str, a
              show: bool) -> None:
     """Run ``todo`` with a progress bar, appending each row to ``results.csv`` as it comes."""
     out = plan.out_dir
-    writer = ResultsWriter(out / "results.csv", plan_fingerprint(plan))
+    writer = ResultsWriter(out / RESULTS_CSV, plan_fingerprint(plan))
     total = len(plan.cells)
     if show:
         print(f"{plan.scenario.display_name}: {total} cells ({total - len(todo)} already done), "
-              f"{workers} worker(s), backend {backend}; results in {out / 'results.csv'}")
+              f"{workers} worker(s), backend {backend}; results in {out / RESULTS_CSV}")
     bar = _progress()
     bar.disable = not show
     try:
@@ -178,8 +179,8 @@ def run_campaign(
         write_manifest(plan)
         _execute(plan, todo, workers, backend, address, show)
         with deferred():  # the rows in cell order, and the report, never half-written
-            res = plan.out_dir / "results.csv"
+            res = plan.out_dir / RESULTS_CSV
             fp = plan_fingerprint(plan)
             rewrite_results(res, scan_results(res, {c.cell_id for c in plan.cells}, fp).rows, fp)
             write_report(plan.out_dir, show=show)
-    return plan.out_dir / "results.csv"
+    return plan.out_dir / RESULTS_CSV

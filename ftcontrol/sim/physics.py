@@ -17,6 +17,7 @@ from ftcontrol.core.kinematics import ArmKinematics
 from ftcontrol.core.model_loading import floating_joints, load_model, prepared_spec
 from ftcontrol.errors import InputError, ModelError, ScenarioError
 from ftcontrol.memo import LRUCache, file_stamp
+from ftcontrol.sim.obstacles import ObstacleSpec, add_obstacles
 from ftcontrol.sim.scenario import Scenario
 from ftcontrol.sim.servo import implicit_servo_damping
 
@@ -67,12 +68,13 @@ class FailureSpec:
 
 
 def _compile_with_brakes(model_path: Path, joint_names: Sequence[str], timestep: float, site: str | None = None,
-                         fix_base: bool = False) -> mujoco.MjModel:
+                         fix_base: bool = False, obstacles: Sequence[ObstacleSpec] = ()) -> mujoco.MjModel:
     """The model file compiled for simulation: the frame site added if ``site`` names a body
     (:func:`~ftcontrol.core.model_loading.add_frame_site`), for a URDF its overlapping links
-    excluded and position servos on its joints (it has no actuators), and one brake per arm
-    joint."""
+    excluded and position servos on its joints (it has no actuators), one brake per arm
+    joint, and the scenario's obstacles (:func:`~ftcontrol.sim.obstacles.add_obstacles`)."""
     spec = prepared_spec(model_path, site=site, servos=True, fix_base=fix_base)
+    add_obstacles(spec, obstacles)
     tc = LOCK_SOLREF_FACTOR * timestep
     for name in joint_names:
         spec.add_equality(
@@ -220,12 +222,13 @@ def _arm_key(sc: Scenario) -> tuple[object, ...] | None:
         return None
     m = sc.model
     task = m.task if isinstance(m.task, str) else tuple(m.task)  # a list of rows is not hashable
-    return (*stamp, m.site, task, m.scale, None if m.joints is None else tuple(m.joints), m.fix_base)
+    obstacles = tuple(ob.model_dump_json() for ob in sc.obstacles)
+    return (*stamp, m.site, task, m.scale, None if m.joints is None else tuple(m.joints), m.fix_base, obstacles)
 
 
 def load_arm(sc: Scenario) -> tuple[mujoco.MjModel, ArmKinematics, NDArray[np.int64]]:
-    """The model compiled with one brake per arm joint (a private copy: the simulation
-    changes it), the arm's kinematics and the brake ids. The compiled model and the
+    """The model compiled with one brake per arm joint and the scenario's obstacles (a
+    private copy: the simulation changes it), the arm's kinematics and the brake ids. The compiled model and the
     kinematics are cached per process, so that the cells of a campaign do not parse,
     compile and analyse the arm again: the kinematics are those of the cached model (the
     same constants as the copy; they never read what a simulation changes in its copy, an
@@ -233,7 +236,7 @@ def load_arm(sc: Scenario) -> tuple[mujoco.MjModel, ArmKinematics, NDArray[np.in
     def compile_arm() -> tuple[mujoco.MjModel, ArmKinematics]:
         base_model, kin0 = scenario_kinematics(sc)
         braked = _compile_with_brakes(sc.model_path, kin0.joint_names, float(base_model.opt.timestep), sc.model.site,
-                                      sc.model.fix_base)
+                                      sc.model.fix_base, sc.obstacles)
         return braked, ArmKinematics(braked, sc.model.site, sc.model.task, sc.model.scale, list(kin0.joint_names))
 
     key = _arm_key(sc)

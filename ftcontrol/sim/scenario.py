@@ -46,6 +46,11 @@ A scenario says which arm, which task, which path, which controller and which fa
     type = "joint-velocity"
     joints = ["j2", "j4"]              # default: every arm joint
     max = 0.5                          # rad/s
+
+    [[obstacles]]                      # static obstacles (ftcontrol.sim.obstacles), kept clear
+    type = "sphere"                    # sphere | box | capsule
+    position = [0.5, 0.2, 0.0]         # m
+    radius = 0.1                       # m
 """
 
 from __future__ import annotations
@@ -61,6 +66,7 @@ from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError,
 from ftcontrol.control.config import ControllerConfig
 from ftcontrol.errors import InputError, ScenarioError
 from ftcontrol.resources import default_scenario, scenario_dir
+from ftcontrol.sim.obstacles import ObstacleSpec
 from ftcontrol.sim.path_specs import PathSpec
 from ftcontrol.validation import first_error
 
@@ -200,7 +206,8 @@ class LimitSection(BaseModel):
     type: str = Field(
         description='limit type: "joint-velocity" (|qdot_i| <= max), "joint-box" (tighter ranges lower/upper and/or '
         'speeds max on the joints listed), "artificial" (the same, until the first failure), "floor" (keep the arm '
-        "margin metres above a geom named floor), or a user-registered type"
+        'margin metres above a geom named floor), "obstacles" (keep it margin metres from the [[obstacles]]; added '
+        "with the defaults when not listed), or a user-registered type"
     )
     joints: list[str] | None = Field(default=None, description="joint names the limit applies to (default: every arm joint)")
     max: float | list[float] | None = Field(
@@ -208,9 +215,14 @@ class LimitSection(BaseModel):
     )
     lower: float | list[float] | None = Field(default=None, description="rad: lower position bounds, one per joint listed")
     upper: float | list[float] | None = Field(default=None, description="rad: upper position bounds, one per joint listed")
-    margin: float | None = Field(default=None, ge=0, le=10, description="m: the floor limit's minimum distance")
+    margin: float | None = Field(default=None, ge=0, le=10, description="m: the floor or obstacle limit's minimum distance "
+                                 "(default 0.01 floor, 0.02 obstacles)")
+    influence: float | None = Field(default=None, gt=0, le=10, description="m: the obstacle limit acts within margin + "
+                                    "influence of an obstacle (default 0.1)")
+    approach_speed: float | None = Field(default=None, gt=0, le=10, description="m/s: the obstacle limit's approach speed "
+                                         "allowed at the influence distance (default 0.5)")
 
-    _fin = field_validator("max", "lower", "upper", "margin")(_finite)
+    _fin = field_validator("max", "lower", "upper", "margin", "influence", "approach_speed")(_finite)
 
     @field_validator("type")
     @classmethod
@@ -244,6 +256,10 @@ class Scenario(_Strict):
     initial: InitialSection = Field(default=InitialSection(), description="the start configuration")
     failures: list[FailureSection] = Field(default=[], description="locked-joint failures")
     limits: list[LimitSection] = Field(default=[], description="limits added to the controller's joint box and floor")
+    obstacles: list[ObstacleSpec] = Field(
+        default=[], max_length=1000, description="static obstacles (sphere, box, capsule) added to the model and kept clear by "
+        "the obstacle limit (its margin and gains: a [[limits]] entry of type obstacles)",
+    )
     source: str = Field(default="<scenario>", exclude=True)
 
     @model_validator(mode="after")
@@ -328,7 +344,7 @@ def _loc(loc: tuple[int | str, ...]) -> str:
     head, *rest = loc
     if isinstance(head, str) and head in ("model", "path", "controller", "initial"):
         out = f"[{head}]"
-    elif head in ("failures", "limits"):
+    elif head in ("failures", "limits", "obstacles"):
         if rest and isinstance(rest[0], int):
             out = f"[[{head}]] #{int(rest[0]) + 1}"
             rest = rest[1:]

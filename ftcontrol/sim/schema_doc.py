@@ -162,4 +162,12 @@ def schema_markdown(schema: dict[str, Any] | None = None) -> str:
         elif "$ref" in prop.get("items", {}):
             name = _ref_name(prop["items"]["$ref"])
             lines += [f"### `[[{key}]]` (repeatable)", "", *_intro(defs[name]), *_table(defs[name]), ""]
+        elif "oneOf" in prop.get("items", {}):  # a repeatable table, one model per type ([[obstacles]])
+            items = prop["items"]
+            tag_key = items["discriminator"]["propertyName"]
+            lines += [f"### `[[{key}]]` (repeatable)", "", f"One table per `{tag_key}`:", ""]
+            for ref in items["oneOf"]:
+                sub = defs[_ref_name(ref["$ref"])]
+                tag = sub["properties"][tag_key].get("const")
+                lines += [f"#### `[[{key}]]` with `type = {json.dumps(tag)}`", "", *_intro(sub), *_table(sub), ""]
     return "\n".join(lines).rstrip() + "\n"

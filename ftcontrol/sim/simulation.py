@@ -66,6 +66,7 @@ from ftcontrol.sim.physics import (
 )
 from ftcontrol.sim.ft_cache import cached_certificate
 from ftcontrol.sim.ft_limits import FTCertificate
+from ftcontrol.sim.obstacles import Clearance
 from ftcontrol.sim.path_cache import PathMemo, memo_path
 from ftcontrol.sim.run_state import RunCheckpoint, RunState, restore_checkpoint, take_checkpoint
 from ftcontrol.sim.scenario import Scenario
@@ -427,6 +428,8 @@ def _limits(sc: Scenario, ctx: LimitContext, extra: Sequence[Limit | Mapping[str
     """The scenario's ``[[limits]]`` and the ``extra`` ones (declarations or limits), built."""
     out: list[Limit] = []
     decls = [(f"[[limits]] #{i + 1}", d.declaration()) for i, d in enumerate(sc.limits)]
+    if sc.obstacles and not any(d.type == "obstacles" for d in sc.limits):  # the obstacles are always kept clear
+        decls.append(("[[obstacles]]", {"type": "obstacles"}))
     decls += [(f"limits[{i}]", d) for i, d in enumerate(extra)]  # type: ignore[misc]
     for where, d in decls:
         if not isinstance(d, Mapping):
@@ -478,11 +481,22 @@ def build_simulation(sc: Scenario, *, strategy: str | None = None, limits: Seque
             certified.append(cached_certificate(sc, kin, memo.path, q0))
         return np.asarray(certified[0].ranges, dtype=np.float64)
 
+    _check_clear(sc, kin, q0)
     ctx = LimitContext(kin, vlim, config.limit_gain, certified_ranges)
     ctrl_limits = [make(ctx) for make in setup.limits] + _limits(sc, ctx, limits)
     ctrl = FaultTolerantController(kin, config, vlim, limits=ctrl_limits, objectives=[setup.objective])
     cert = certified[0] if certified else None
     return Simulation(sc, model, d, kin, ctrl, memo.path, failures, q0, substeps, actuation, brake_ids, cert, memo)
+
+
+def _check_clear(sc: Scenario, kin: ArmKinematics, q0: FloatArray) -> None:
+    """Refuse a start configuration that overlaps an obstacle (the run would start in collision)."""
+    if not sc.obstacles:
+        return
+    d = Clearance(kin)(q0)
+    if d < 0:
+        raise ScenarioError(f"the start configuration {np.round(q0, 3).tolist()} overlaps an obstacle "
+                            f"(clearance {d:.3f} m); move the obstacle or the start", source=sc.source, field="[[obstacles]]")
 
 
 def _check_reachable(sc: Scenario, kin: ArmKinematics, d: mujoco.MjData, path: TargetPath | PathMemo) -> None:

@@ -23,6 +23,12 @@ A declaration is a mapping with ``type`` (a registered name) and that type's key
     type = "floor"              # keep the arm's geoms margin metres above a geom named floor
     margin = 0.02
 
+    [[limits]]
+    type = "obstacles"          # keep the arm margin metres from the [[obstacles]] (velocity damper;
+    margin = 0.02               # added with these defaults to every scenario with obstacles)
+    influence = 0.1             # m beyond the margin where the rows start
+    approach_speed = 0.5        # m/s allowed at the influence distance
+
 A user limit joins with :func:`register_limit` (a factory of the declaration's keys and a
 :class:`LimitContext`) and is then declarable by its name.
 """
@@ -39,6 +45,7 @@ from numpy.typing import NDArray
 from ftcontrol.control.limits.base import Limit
 from ftcontrol.control.limits.floor import FloorLimit
 from ftcontrol.control.limits.joint_box import JointVelocityLimit, RangeLimit
+from ftcontrol.control.limits.obstacles import DEFAULT_APPROACH_SPEED, DEFAULT_INFLUENCE, DEFAULT_MARGIN, ObstacleLimit
 from ftcontrol.core.kinematics import ArmKinematics
 from ftcontrol.errors import InputError
 
@@ -151,10 +158,33 @@ def _floor(keys: Mapping[str, Any], ctx: LimitContext) -> Limit:
     return lim
 
 
+def _bounded(keys: Mapping[str, Any], key: str, default: float, unit: str, *, zero: bool) -> float:
+    """``keys[key]`` (else ``default``): a number in ``[0, 10)`` (``zero``) or ``(0, 10)``."""
+    v = keys.get(key, default)
+    ok = isinstance(v, (int, float)) and not isinstance(v, bool) and 0 <= v < 10 and (zero or v > 0)
+    if not ok:
+        raise InputError(f"must be a number in {'[' if zero else '('}0, 10) {unit}, got {v!r}", field=key)
+    return float(v)
+
+
+def _obstacles(keys: Mapping[str, Any], ctx: LimitContext) -> Limit:
+    _keys(keys, {"margin", "influence", "approach_speed"}, "obstacles")
+    lim = ObstacleLimit(
+        ctx.kinematics,
+        margin=_bounded(keys, "margin", DEFAULT_MARGIN, "m", zero=True),
+        influence=_bounded(keys, "influence", DEFAULT_INFLUENCE, "m", zero=False),
+        approach_speed=_bounded(keys, "approach_speed", DEFAULT_APPROACH_SPEED, "m/s", zero=False),
+    )
+    if not lim.pairs.arm.size:
+        raise InputError("the model has no [[obstacles]] (geoms named ftcontrol_obstacle_*) to keep clear of", field="type")
+    return lim
+
+
 register_limit("joint-velocity", _joint_velocity)
 register_limit("joint-box", lambda keys, ctx: _range(keys, ctx, until_failure=False))
 register_limit("artificial", lambda keys, ctx: _range(keys, ctx, until_failure=True))
 register_limit("floor", _floor)
+register_limit("obstacles", _obstacles)
 
 LIMITS: tuple[str, ...] = tuple(_REGISTRY)
 """Names of the shipped limit types (see :func:`limit_names` for user ones too)."""

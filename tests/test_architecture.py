@@ -22,6 +22,7 @@ LAYERS: dict[str, int] = {
     "core": 1,
     "control": 2,
     "sim": 3,
+    "planning": 3,  # the oracle and the planner: beside the simulation (which plans before it runs)
     "io": 4,
     "experiments": 5,
     "cli": 6,

@@ -37,7 +37,7 @@ planner call) answers every ``(joint, instant)`` of a whole motion ``q(t)``.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -87,6 +87,10 @@ class ReachProblem:
             sampling: the controller moves continuously, the check is between samples).
         max_jump: largest joint move between consecutive samples (rad).
         tol: task error at which a sample has converged (task units: m / L and rad).
+        clearance: the obstacle clearance ``q -> m`` (:class:`ftcontrol.sim.obstacles.Clearance`)
+            every configuration of a continuation must keep at least ``clearance_margin``
+            (reason ``obstacle`` otherwise); None: no obstacles.
+        clearance_margin: m.
     """
 
     kinematics: ArmKinematics
@@ -99,6 +103,12 @@ class ReachProblem:
     speed_slack: float = 1.5
     max_jump: float = 0.35
     tol: float = 1e-7
+    clearance: Callable[[FloatArray], float] | None = None
+    clearance_margin: float = 0.0
+
+    def blocked(self, q: FloatArray) -> bool:
+        """Whether ``q`` comes nearer an obstacle than ``clearance_margin`` (False without obstacles)."""
+        return self.clearance is not None and self.clearance(q) < self.clearance_margin
 
     @property
     def samples(self) -> int:
@@ -123,6 +133,7 @@ class ReachProblem:
 def build_reach_problem(
     kin: ArmKinematics, path: TargetPath, *, samples: int = DEFAULT_SAMPLES, speed: ArrayLike | None = None,
     speed_slack: float = 1.5, max_jump: float = 0.35, tol: float = 1e-7,
+    clearance: Callable[[FloatArray], float] | None = None, clearance_margin: float = 0.0,
 ) -> ReachProblem:
     """The :class:`ReachProblem` of ``path`` at ``samples + 1`` evenly spaced times.
 
@@ -131,7 +142,8 @@ def build_reach_problem(
         path: the end-effector target path (e.g. ``Simulation.path``).
         samples: ``N``, the number of intervals (>= 1).
         speed: ``(n,)`` joint speed limits (rad/s), or one value, or None for none.
-        speed_slack, max_jump, tol: see :class:`ReachProblem`.
+        speed_slack, max_jump, tol, clearance, clearance_margin: see :class:`ReachProblem`
+            (``clearance=Clearance.for_scenario(sc)``, ``clearance_margin=...margin``: obstacles respected).
 
     Raises:
         InputError: ``samples < 1``, a non-positive speed limit, slack or tolerance.
@@ -154,7 +166,8 @@ def build_reach_problem(
     rng = kin.range
     lower = np.where(np.isfinite(rng[:, 0]), rng[:, 0] + _MARGIN, -math.pi)
     upper = np.where(np.isfinite(rng[:, 1]), rng[:, 1] - _MARGIN, math.pi)
-    return ReachProblem(kin, times, pos, quat, lower, upper, sp, float(speed_slack), float(max_jump), float(tol))
+    return ReachProblem(kin, times, pos, quat, lower, upper, sp, float(speed_slack), float(max_jump), float(tol),
+                        clearance, float(clearance_margin))
 
 
 class LockVerdict(NamedTuple):
@@ -169,8 +182,9 @@ class LockVerdict(NamedTuple):
         max_task_error: the largest converged task error over the samples followed (task
             units: m / L and rad); the failing sample's residual when it fails there.
         reason: "" when it survives; else ``unreachable`` (no convergence within the
-            limits), ``jump`` (a joint moves more than ``max_jump``) or ``speed`` (more
-            than its speed limit allows between the samples).
+            limits), ``jump`` (a joint moves more than ``max_jump``), ``speed`` (more
+            than its speed limit allows between the samples) or ``obstacle`` (nearer an
+            obstacle than the problem's ``clearance_margin``).
         path: ``(N + 1 - k, n)`` the reduced arm's motion from the lock on, up to the last
             sample reached.
     """
@@ -294,6 +308,8 @@ def lock_survives(problem: ReachProblem, q_at_lock: ArrayLike, joint: int, k: in
         if np.any(move > bound):
             why = "jump" if np.any(move > problem.max_jump) else "speed"
             return LockVerdict(False, j, float(problem.times[j]), max(worst, err), why, np.array(out))
+        if problem.blocked(nxt):
+            return LockVerdict(False, j, float(problem.times[j]), max(worst, err), "obstacle", np.array(out))
         worst = max(worst, err)
         out.append(nxt)
         cur = nxt

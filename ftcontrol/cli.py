@@ -1,7 +1,7 @@
 """The ``ftcontrol`` command line.
 
 Subcommands: ``analyze``, ``run``, ``compare``, ``campaign``, ``figures``, ``model from-dh``,
-``model from-urdf``, ``scenario new``, ``schema``.
+``model from-urdf``, ``scenario new``, ``schema``, ``risk``.
 Every user mistake (bad file, field, option) prints one line ``ftcontrol: error: ...`` on
 stderr and exits with status 2; a command stopped by SIGINT, SIGTERM or SIGHUP exits with
 130, 143 or 129 after writing its partial results.
@@ -274,6 +274,31 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_risk(args: argparse.Namespace) -> int:
+    """``ftcontrol risk``: the (joint x failure instant) risk map of a strategy's nominal motion."""
+    from ftcontrol.control.strategies import get_strategy
+    from ftcontrol.experiments.outputs import interrupted, out_maker
+    from ftcontrol.experiments.risk import OracleJudge, SimulationJudge, risk_map, write_risk
+    from ftcontrol.sim.scenario import load_scenario
+
+    sc = load_scenario(_resolve_scenario_path(args.scenario))
+    if args.strategy is not None:
+        get_strategy(args.strategy, field="--strategy")
+    judge = SimulationJudge() if args.judge == "simulation" else OracleJudge()
+    with out_maker(args.out, args.force, f"risk-{sc.display_name}") as make:
+        try:
+            risk, nominal = risk_map(sc, args.strategy, instants=args.instants, judge=judge)
+            paths = write_risk(risk, nominal, make(), log=not args.no_log)
+        except KeyboardInterrupt as exc:
+            return interrupted(exc, f"nothing complete written{f' in {make.made}' if make.made else ''}")
+    print(f"{risk.scenario} [{risk.strategy}]: {int(risk.fatal.sum())} of {risk.survives.size} locks fatal "
+          f"({len(risk.joint_names)} joints x {risk.times.size} instants, judge: {risk.judge})")
+    for j, row in zip(risk.joint_names, risk.fatal):
+        print(f"  {j}: {100 * row.mean():.0f}% of the instants fatal")
+    print("wrote " + ", ".join(str(p) for p in paths))
+    return 0
+
+
 def cmd_schema(args: argparse.Namespace) -> int:
     import json
 
@@ -369,6 +394,25 @@ def _add_campaign(sub: Any) -> None:
     g.set_defaults(func=cmd_campaign)
 
 
+def _add_risk(sub: Any) -> None:
+    from ftcontrol.control.strategies import strategy_names
+
+    k = sub.add_parser("risk", help="risk map: which joint locks at which instant are fatal under a strategy's motion",
+                       description="Run the scenario without its failures (the nominal motion of --strategy) and judge a "
+                       "lock of every joint at each of K instants: survivable or fatal. Writes DIR/risk.json, "
+                       "DIR/risk_map.png, DIR/summary.json and DIR/run.rrd (the run with the risk map plotted).")
+    k.add_argument("scenario", nargs="?", help="scenario TOML file, or the name of a shipped scenario (default: iiwa_pose_circle)")
+    k.add_argument("--strategy", metavar="NAME", choices=strategy_names(),
+                   help=f"the nominal motion's strategy (default: [controller].strategy; {', '.join(strategy_names())})")
+    k.add_argument("--instants", type=int, default=40, metavar="K", help="failure instants t_k = k T / K (default 40)")
+    k.add_argument("--judge", choices=("oracle", "simulation"), default="oracle",
+                   help="oracle: the reachability oracle (default, seconds); simulation: one simulated run per cell (slow)")
+    k.add_argument("--out", help="output folder (default: a fresh runs/risk-<scenario>/<timestamp>)")
+    k.add_argument("--force", action="store_true", help="replace the results already in --out")
+    k.add_argument("--no-log", action="store_true", help="do not write the Rerun recording")
+    k.set_defaults(func=cmd_risk)
+
+
 def _add_tools(sub: Any) -> None:
     f = sub.add_parser("figures", help="reproduce Fig. 3 and Fig. 4 of the paper (planar 3R)")
     f.add_argument("--out", default="figures", help="output folder (default: figures)")
@@ -418,7 +462,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--version", action="version", version=f"ftcontrol {__version__}")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
-    for add in (_add_analyze, _add_run, _add_compare, _add_campaign, _add_tools):
+    for add in (_add_analyze, _add_run, _add_compare, _add_campaign, _add_risk, _add_tools):
         add(sub)
     return p
 
@@ -431,7 +475,7 @@ def one_line(text: str) -> str:
 
 _COMMAND_MODULES: dict[str, tuple[str, ...]] = {"run": ("ftcontrol.experiments.runner",), "compare": (
     "ftcontrol.experiments.compare",), "campaign": ("ftcontrol.experiments.campaign",), "analyze": (
-    "ftcontrol.core.kinematics", "ftcontrol.io.analysis"), "figures": ("ftcontrol.experiments.figures",)}
+    "ftcontrol.core.kinematics", "ftcontrol.io.analysis"), "figures": ("ftcontrol.experiments.figures",), "risk": ("ftcontrol.experiments.risk",)}
 
 
 def _import_command(args: argparse.Namespace) -> None:

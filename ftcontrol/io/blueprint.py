@@ -10,7 +10,7 @@ plots, and the timeline they use.
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 
 import rerun.blueprint as rrb
 
@@ -37,7 +37,8 @@ def _series_view(plot: str, name: str, contents: Iterable[str], origin: str = "/
     )
 
 
-def make_blueprint(*, has_orientation: bool = True, framing: Framing | None = None) -> rrb.Blueprint:
+def make_blueprint(*, has_orientation: bool = True, framing: Framing | None = None,
+                   extra_views: Sequence[rrb.View] = ()) -> rrb.Blueprint:
     """The layout a recording opens on: the 3D view of ``world`` beside the plots (the view
     shows the end-effector trace's pieces from the run's start to the time cursor, a visible
     time range on :data:`~ftcontrol.io.rerun_trace.TRACE_ENTITY`; everything else at the cursor).
@@ -52,6 +53,8 @@ def make_blueprint(*, has_orientation: bool = True, framing: Framing | None = No
         has_orientation: include ``tracking/orientation_error`` in the tracking view.
         framing: the 3D view's initial camera (:func:`~ftcontrol.io.camera.frame_points`); ``None``: Rerun's
             default (the whole scene, floor included).
+        extra_views: more views (the risk map's: :mod:`ftcontrol.io.rerun_risk`), in tabs
+            under the 3D view.
     """
     tracking_contents = ["/tracking/position_error"]
     if has_orientation:
@@ -67,10 +70,11 @@ def make_blueprint(*, has_orientation: bool = True, framing: Framing | None = No
         _series_view("q", "joint angles q (rad)", PLOTS["q"]),
         row_shares=[4, 2.4, 2.4, 4],
     )
+    arm = rrb.Spatial3DView(origin="/world", name="arm", eye_controls=eye_controls(framing),
+                            overrides={f"/{TRACE_ENTITY}": trace_time_range(TIMELINE)})
     return rrb.Blueprint(
         rrb.Horizontal(
-            rrb.Spatial3DView(origin="/world", name="arm", eye_controls=eye_controls(framing),
-                              overrides={f"/{TRACE_ENTITY}": trace_time_range(TIMELINE)}),
+            rrb.Vertical(arm, rrb.Tabs(*extra_views), row_shares=[3, 2]) if extra_views else arm,
             plots,
             column_shares=[3, 2],
         ),

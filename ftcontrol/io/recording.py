@@ -176,6 +176,7 @@ class RunRecording:
         self._frame_pts: list[FloatArray] = []
         self._framed: ViewSphere | None = None
         self._blueprint_sent = False
+        self._extra_views: tuple[Any, ...] = ()
         self.failed: RecordingWriteError | None = None
         self._timeout = FLUSH_TIMEOUT if live is None else 10.0
         rec = self.rec = rr.RecordingStream(APPLICATION_ID)
@@ -279,7 +280,8 @@ class RunRecording:
         if self._blueprint_sent and (sphere is None or self._framed is not None and self._framed.still_frames(sphere)):
             return
         self._blueprint_sent, self._framed = True, sphere
-        blueprint = make_blueprint(has_orientation=self.meta.kinematics.task.has_orientation, framing=frame_sphere(sphere))
+        blueprint = make_blueprint(has_orientation=self.meta.kinematics.task.has_orientation, framing=frame_sphere(sphere),
+                                   extra_views=self._extra_views)
         rr.send_blueprint(blueprint, make_active=True, make_default=True, recording=self.rec)
 
     def _send_trace(self, ee: FloatArray, t: FloatArray, start: int, stop: int) -> None:
@@ -383,6 +385,15 @@ class RunRecording:
                                                   + ("" if stuck or full else f" ({exc}; is the disk full?)"))
                 _abandon(self.rec)  # its closing would wait forever for the dead writer
                 raise self.failed from None
+
+    def add_views(self, *views: Any) -> None:
+        """Show more views (``rerun.blueprint`` views of entities logged on :attr:`rec`, e.g.
+        the risk map's, :mod:`ftcontrol.io.rerun_risk`) in tabs under the 3D view: the
+        blueprint is sent again with them (after the first :meth:`append`)."""
+        self._extra_views = (*self._extra_views, *views)
+        if self._frame_pts:
+            self._blueprint_sent = False
+            self._send_view()
 
     def close(self, *, complete: bool) -> None:
         """The closing property, the failure marks, the incomplete marker (if not ``complete``),

@@ -74,5 +74,12 @@ ENTITY_PATHS: dict[str, str] = {
         "on each time-series plot (r, w, tracking, slack, q) at each failure"
     ),
     "marks/<plot>/<joint>_detected": "the same at the failure's detection, when it is later than the failure",
+    "risk/fatal": (
+        "`ftcontrol risk` only: Scalars over sim_time, one series per arm joint (legend '<joint> fatal', joint "
+        "order): at each failure instant t_k where a lock of joint a (0-based) is fatal the value a + 1 (its "
+        "row), else NaN (SeriesPoints: red squares)"
+    ),
+    "risk/survivable": "`ftcontrol risk` only: the same where the lock is survivable (green dots)",
+    "risk/map": "`ftcontrol risk` only: static EncodedImage, the risk_map.png",
 }
 """Every entity path of a run recording, with what it holds."""

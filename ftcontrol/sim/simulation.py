@@ -66,7 +66,7 @@ from ftcontrol.sim.physics import (
 )
 from ftcontrol.sim.ft_cache import cached_certificate
 from ftcontrol.sim.ft_limits import FTCertificate
-from ftcontrol.sim.obstacles import Clearance
+from ftcontrol.sim.clearance import Clearance
 from ftcontrol.sim.path_cache import PathMemo, memo_path
 from ftcontrol.sim.run_state import RunCheckpoint, RunState, restore_checkpoint, take_checkpoint
 from ftcontrol.sim.scenario import Scenario

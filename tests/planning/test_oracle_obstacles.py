@@ -8,7 +8,7 @@ import numpy as np
 from conftest import PLANAR3R
 
 from ftcontrol.planning.oracle import build_reach_problem, lock_survives
-from ftcontrol.sim.obstacles import Clearance
+from ftcontrol.sim.clearance import Clearance
 from ftcontrol.sim.scenario import scenario_from_dict
 from ftcontrol.sim.simulation import build_simulation
 

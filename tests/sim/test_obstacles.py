@@ -16,7 +16,7 @@ from ftcontrol.control.limits import ObstacleLimit, make_limit
 from ftcontrol.control.limits.obstacles import OBSTACLE_PREFIX, obstacle_geoms
 from ftcontrol.errors import ScenarioError
 from ftcontrol.experiments import run_scenario
-from ftcontrol.sim.obstacles import Clearance
+from ftcontrol.sim.clearance import Clearance
 from ftcontrol.sim.physics import load_arm
 from ftcontrol.sim.scenario import load_scenario
 

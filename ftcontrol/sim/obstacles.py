@@ -51,6 +51,7 @@ __all__ = [
     "SphereObstacle",
     "add_obstacles",
     "obstacle_limit",
+    "point_distance",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -150,3 +151,20 @@ def obstacle_limit(sc: Any) -> dict[str, Any] | None:
         if lim.type == "obstacles":
             return dict(lim.declaration())
     return {"type": "obstacles"} if sc.obstacles else None
+
+
+def point_distance(obstacle: SphereObstacle | BoxObstacle | CapsuleObstacle, point: Sequence[float] | FloatArray) -> float:
+    """Signed distance (m) from ``point`` (``(3,)``, world frame) to the obstacle's surface
+    (negative inside): ``|p - c| - r`` for a sphere, the distance to the segment less ``r``
+    for a capsule, the distance to the box (in its frame) for a box."""
+    p = np.asarray(point, dtype=np.float64) - np.asarray(obstacle.position, dtype=np.float64)
+    if isinstance(obstacle, SphereObstacle):
+        return float(np.linalg.norm(p)) - float(obstacle.radius)
+    R = np.empty(9)
+    mujoco.mju_quat2Mat(R, obstacle.orientation())
+    local = R.reshape(3, 3).T @ p
+    if isinstance(obstacle, CapsuleObstacle):
+        h = float(obstacle.half_length)
+        return float(np.linalg.norm(local - np.array([0.0, 0.0, np.clip(local[2], -h, h)]))) - float(obstacle.radius)
+    q = np.abs(local) - np.asarray(obstacle.size, dtype=np.float64)
+    return float(np.linalg.norm(np.maximum(q, 0.0))) + min(float(q.max()), 0.0)

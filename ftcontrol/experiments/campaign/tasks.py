@@ -19,6 +19,16 @@ reached by inverse kinematics from the previous one (within the joint limits, to
 task error), no point is beyond the arm's reach, and for a model with a floor every point is
 5 cm above it. Draws that fail are discarded and drawn again (at most ``50 N`` draws). The
 variants depend only on the scenario and the seed, not on the number of workers.
+
+A scenario with ``[[obstacles]]`` (the research line's setting: random start and goal among
+random obstacles, Jamisola, Maciejewski and Roberts) gets them redrawn in every variant:
+each keeps its type, size and orientation and gets a centre uniform over the arm's
+workspace (the disk of radius ``0.95 reach`` around the base in the plane of the
+scenario's obstacle for planar tasks, else the ball; not within ``0.25 reach`` of the base).
+A draw is kept when the start configuration keeps ``margin + 2 cm`` from every obstacle and
+every path point ``margin + 5 cm`` (``margin``: the obstacle limit's); else the obstacles
+are drawn again (at most 200 times, then the whole variant is drawn again). Nothing makes
+the obstacles avoid the arm's motion: avoiding them is the controller's (or the planner's).
 """
 
 from __future__ import annotations
@@ -37,7 +47,7 @@ from ftcontrol.sim.scenario import Scenario
 from ftcontrol.sim.physics import scenario_kinematics
 from ftcontrol.sim.start_search import project_to_pose
 
-__all__ = ["TaskVariant", "apply_variant", "draw_task_variants"]
+__all__ = ["TaskVariant", "apply_variant", "draw_obstacles", "draw_task_variants"]
 
 FloatArray = NDArray[np.float64]
 
@@ -64,6 +74,7 @@ class TaskVariant(NamedTuple):
     q: tuple[float, ...]
     path: dict[str, Any]
     params: dict[str, float]
+    obstacles: tuple[dict[str, Any], ...] = ()
 
 
 def apply_variant(sc: Scenario, v: TaskVariant) -> Scenario:
@@ -73,6 +84,8 @@ def apply_variant(sc: Scenario, v: TaskVariant) -> Scenario:
     initial.update(mode="q", q=list(v.q), noise=0.0, key=None, optimize_from=None)
     if sc.initial.resolved_mode == "optimize":
         initial.update(mode="optimize", optimize_from="q")
+    if v.obstacles:
+        return sc.with_overrides(path=v.path, initial=initial, obstacles=list(v.obstacles))
     return sc.with_overrides(path=v.path, initial=initial)
 
 
@@ -129,6 +142,52 @@ def _reachable(kin: ArmKinematics, q: FloatArray, path: dict[str, Any], checks: 
     return True
 
 
+def _path_points(kin: ArmKinematics, q: FloatArray, path: dict[str, Any], checks: int) -> FloatArray:
+    pos0, R0 = kin.forward(q)
+    quat0 = np.empty(4)
+    mujoco.mju_mat2Quat(quat0, np.asarray(R0, dtype=np.float64).reshape(-1))
+    traj = make_path(path, start_position=pos0.copy(), start_quat=quat0)
+    return np.array([traj.sample(float(t)).position for t in np.linspace(0.0, traj.duration, checks)])
+
+
+def draw_obstacles(sc: Scenario, q: FloatArray, path: dict[str, Any], rng: np.random.Generator, planar: bool,
+                   *, checks: int = 48, attempts: int = 200) -> list[dict[str, Any]] | None:
+    """The scenario's ``[[obstacles]]`` at random centres (module docstring) around the start
+    configuration ``q`` and the variant's ``path``, or None when ``attempts`` draws all fail.
+    The draws come from ``rng`` (reproducible)."""
+    from ftcontrol.control.limits.obstacles import DEFAULT_MARGIN, ClearancePairs, clearance
+    from ftcontrol.sim.obstacles import obstacle_limit, point_distance
+    from ftcontrol.sim.physics import load_arm
+
+    model, kin, _ = load_arm(sc)  # a private copy of the template's model: its obstacle geoms are moved
+    pairs = ClearancePairs.for_arm(kin)
+    geoms = sorted({int(g) for g in pairs.obstacle})
+    margin = float((obstacle_limit(sc) or {}).get("margin", DEFAULT_MARGIN))
+    data = mujoco.MjData(model)
+    data.qpos[:] = model.key_qpos[0] if model.nkey else model.qpos0
+    data.qpos[kin.qpos_ids] = q
+    base = np.asarray(model.body_pos[int(model.jnt_bodyid[kin.joint_ids[0]])], dtype=np.float64)
+    pts = _path_points(kin, np.asarray(q), path, checks)
+    for _ in range(attempts):
+        centres = []
+        for ob in sc.obstacles:
+            while True:
+                x = _unit(rng, planar) * kin.reach * 0.95 * float(rng.uniform()) ** (0.5 if planar else 1.0 / 3.0)
+                if planar:
+                    x[2] = float(ob.position[2]) - base[2]
+                if np.linalg.norm(x) >= 0.25 * kin.reach:
+                    break
+            centres.append(base + x)
+        drawn = [ob.model_copy(update={"position": [float(v) for v in c]}) for ob, c in zip(sc.obstacles, centres)]
+        if any(point_distance(ob, p) < margin + 0.05 for ob in drawn for p in pts):
+            continue
+        model.geom_pos[geoms] = np.asarray(centres)
+        mujoco.mj_kinematics(model, data)
+        if clearance(model, data, pairs) >= margin + 0.02:
+            return [ob.model_dump(exclude_none=True) for ob in drawn]
+    return None
+
+
 def draw_task_variants(sc: Scenario, n: int, seed: int, *, checks: int = 24) -> list[TaskVariant]:
     """``n`` reachable variants of ``sc``'s task (module docstring), reproducible from ``seed``.
 
@@ -158,7 +217,15 @@ def draw_task_variants(sc: Scenario, n: int, seed: int, *, checks: int = 24) -> 
         if not _reachable(kin, q, path, checks):
             continue
         params.update({"x0": float(pos0[0]), "y0": float(pos0[1]), "z0": float(pos0[2])})
-        out.append(TaskVariant(len(out), tuple(float(x) for x in q), path, params))
+        obstacles: tuple[dict[str, Any], ...] = ()
+        if sc.obstacles:
+            drawn = draw_obstacles(sc, q, path, rng, planar)
+            if drawn is None:
+                continue
+            obstacles = tuple(drawn)
+            for k, ob in enumerate(obstacles, start=1):
+                params.update({f"o{k}_x": ob["position"][0], f"o{k}_y": ob["position"][1], f"o{k}_z": ob["position"][2]})
+        out.append(TaskVariant(len(out), tuple(float(x) for x in q), path, params, obstacles))
     if len(out) < n:
         raise InputError(f"found only {len(out)} reachable task variants of {n} in {50 * n} draws", source=sc.source, field="--tasks")
     return out

@@ -67,8 +67,9 @@ class ControllerConfig(BaseModel):
             per joint, or None for the model's ``velocity_limits`` custom numeric (else
             1.5 rad/s). The simulation resolves it against the arm.
         ft_secondary: with ``strategy = "ft-limits"``, the secondary objective run inside the
-            certified artificial joint limits (any other registered strategy; default
-            ``min-norm``).
+            certified artificial joint limits; with ``"ft-plan"``, the one it recovers with
+            after a failure (any other registered strategy; default None: ``min-norm`` for
+            ``ft-limits``, ``relative-maximin`` for ``ft-plan``).
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
@@ -88,7 +89,7 @@ class ControllerConfig(BaseModel):
     floor_avoidance: bool = True
     floor_margin: float = Field(default=0.01, ge=0)
     velocity_limits: tuple[float, ...] | float | None = None
-    ft_secondary: str = "min-norm"
+    ft_secondary: str | None = None
 
     def __init__(self, **data: Any) -> None:
         try:
@@ -108,7 +109,9 @@ class ControllerConfig(BaseModel):
 
     @field_validator("ft_secondary")
     @classmethod
-    def _ft_secondary(cls, v: str) -> str:
+    def _ft_secondary(cls, v: str | None) -> str | None:
+        if v is None:
+            return v
         try:
             get_strategy(v, field="ft_secondary")
         except InputError as exc:

@@ -5,7 +5,8 @@ declare, and run at every control step by a back-end (the numpy reference,
 :func:`build_step_plan` is a pure function of the objectives, the limits (told the working
 joints already) and the working set; the :class:`StepPlan` it returns says, inspectably:
 
-* which terms the QP gets: per objective its declared term
+* which terms the QP gets: per objective its declared term for the working set
+  (:meth:`~ftcontrol.control.strategies.base.Strategy.term_for` the joints known locked)
   (:class:`~ftcontrol.control.strategies.base.Ascent` on a named quantity,
   :class:`~ftcontrol.control.strategies.base.Epigraph` over a named family, or
   :class:`~ftcontrol.control.strategies.base.Hook`, the objective's own hook called with the
@@ -117,9 +118,11 @@ def build_step_plan(
         InputError: two objectives declare an epigraph.
     """
     redundant = index.size > m
+    working = set(index.tolist())
+    failed = tuple(i for i in range(n_joints) if i not in working)
     terms: list[PlannedTerm] = []
     for obj in objectives:
-        term = obj.term()
+        term = obj.term_for(failed)
         if isinstance(term, Hook) or (redundant and not isinstance(term, NoTerm)):
             terms.append(PlannedTerm(obj, term))
     declared = [t.term for t in terms if isinstance(t.term, (Ascent, Epigraph))]
@@ -137,7 +140,6 @@ def build_step_plan(
                 boxes.append(box)
         else:
             rows.append(lim)
-    failed = tuple(i for i in range(n_joints) if i not in set(index.tolist()))
     return StepPlan(
         index, qpos_ids, dof_ids, failed, protect, np.flatnonzero(protect), weights, redundant, tuple(terms),
         tuple(t.objective for t in terms if isinstance(t.term, Hook)), tuple(boxes), tuple(rows),

@@ -66,6 +66,9 @@ from ftcontrol.sim.physics import (
 )
 from ftcontrol.sim.ft_cache import cached_certificate
 from ftcontrol.sim.ft_limits import FTCertificate
+from ftcontrol.control.strategies.ftplan import PlannedNominal
+from ftcontrol.planning.cache import cached_plan
+from ftcontrol.planning.planner import FTPlan
 from ftcontrol.sim.path_cache import PathMemo, memo_path
 from ftcontrol.sim.run_state import RunCheckpoint, RunState, restore_checkpoint, take_checkpoint
 from ftcontrol.sim.scenario import Scenario
@@ -118,6 +121,9 @@ class Simulation:
     brake_ids: NDArray[np.int64]
     certificate: FTCertificate | None = None
     path_memo: PathMemo | None = None
+    plan: FTPlan | None = None
+    """With ``ft-plan``, the nominal motion planned before the path starts
+    (:func:`ftcontrol.planning.planner.plan_motion`)."""
     record: RunTrace = field(init=False)
     complete: bool = field(default=False, init=False)
     divergence: Divergence | None = field(default=None, init=False)
@@ -482,7 +488,11 @@ def build_simulation(sc: Scenario, *, strategy: str | None = None, limits: Seque
     ctrl_limits = [make(ctx) for make in setup.limits] + _limits(sc, ctx, limits)
     ctrl = FaultTolerantController(kin, config, vlim, limits=ctrl_limits, objectives=[setup.objective])
     cert = certified[0] if certified else None
-    return Simulation(sc, model, d, kin, ctrl, memo.path, failures, q0, substeps, actuation, brake_ids, cert, memo)
+    plan = None
+    if isinstance(setup.objective, PlannedNominal):
+        plan = cached_plan(sc, kin, memo.path, q0, ctrl.velocity_limits)
+        setup.objective.bind(plan.at)
+    return Simulation(sc, model, d, kin, ctrl, memo.path, failures, q0, substeps, actuation, brake_ids, cert, memo, plan)
 
 
 def _check_reachable(sc: Scenario, kin: ArmKinematics, d: mujoco.MjData, path: TargetPath | PathMemo) -> None:

@@ -14,6 +14,9 @@ and the registry that names them.
                         falls back to ``relative-maximin`` once one degree of redundancy remains
 ``ft-limits``           certified artificial joint limits until the first failure, with a
                         secondary objective inside them (``ft_secondary``, min-norm by default)
+``ft-plan``             tracks a nominal motion planned over the whole path (the most single
+                        locks survivable, :mod:`ftcontrol.planning`), then a secondary
+                        (``relative-maximin`` by default)
 ======================  ===========================================================
 
 Each strategy's hook receives a :class:`~ftcontrol.control.state.ControlState` and is called
@@ -47,6 +50,7 @@ from ftcontrol.control.strategies.base import (
     epigraph_terms,
 )
 from ftcontrol.control.strategies.ftlimits import certified_limit, ft_limits
+from ftcontrol.control.strategies.ftplan import PlannedNominal
 from ftcontrol.control.strategies.maximin import EpigraphStrategy, PairwiseMaximin, ReducedMaximin, RelativeMaximin, WeightedMin
 from ftcontrol.control.strategies.reference import ascent_gradient, epigraph_family, reference_terms
 from ftcontrol.control.strategies.registry import (
@@ -77,6 +81,7 @@ __all__ = [
     "MinNorm",
     "NoTerm",
     "PairwiseMaximin",
+    "PlannedNominal",
     "ReducedMaximin",
     "RelativeGradient",
     "RelativeMaximin",

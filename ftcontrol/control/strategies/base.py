@@ -135,6 +135,11 @@ class Strategy:
         at every step) unless a subclass declares a named term."""
         return Hook()
 
+    def term_for(self, failed: tuple[int, ...]) -> Term:
+        """What the step plan of a working set holds, ``failed`` the joints known to be locked
+        (:meth:`term` whatever they are, unless a strategy changes its term at a failure)."""
+        return self.term()
+
     def qp_terms(self, state: ControlState) -> StrategyTerms:
         """The QP terms at this step (no term by default)."""
         return StrategyTerms(np.zeros(state.n))

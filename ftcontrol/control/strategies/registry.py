@@ -21,6 +21,7 @@ from typing import Any
 from ftcontrol.control.strategies.ascent import Manipulability, MinNorm, RelativeGradient, RelativeSoftmin, WeightedSum
 from ftcontrol.control.strategies.base import NoTerm, Strategy, StrategySetup
 from ftcontrol.control.strategies.ftlimits import ft_limits
+from ftcontrol.control.strategies.ftplan import DEFAULT_SECONDARY, PlannedNominal
 from ftcontrol.control.strategies.maximin import PairwiseMaximin, ReducedMaximin, RelativeMaximin, WeightedMin
 from ftcontrol.errors import InputError
 
@@ -110,8 +111,23 @@ for _cls in (
 ):
     register_strategy(_cls)
 register_strategy_setup(
-    "ft-limits", lambda config: ft_limits(make_strategy("min-norm" if config is None else config.ft_secondary)),
+    "ft-limits", lambda config: ft_limits(make_strategy("min-norm" if config is None else config.ft_secondary or "min-norm")),
     summary="Certified artificial joint limits until the first failure, inside them a secondary objective (min-norm by default).",
+)
+
+
+
+def _ft_plan(config: Any) -> StrategySetup:
+    """``ft-plan``: the planned nominal, recovering with ``ft_secondary`` when the scenario sets
+    it, else :data:`~ftcontrol.control.strategies.ftplan.DEFAULT_SECONDARY`."""
+    name = (None if config is None else config.ft_secondary) or DEFAULT_SECONDARY
+    return StrategySetup(PlannedNominal(make_strategy(name, config)))
+
+
+register_strategy_setup(
+    "ft-plan", _ft_plan,
+    summary="Track a nominal motion planned over the whole path to survive the most single locks, then recover "
+            "with a secondary (relative-maximin by default).",
 )
 
 STRATEGIES: tuple[str, ...] = tuple(_REGISTRY)

@@ -1,0 +1,50 @@
+"""A per-process cache of failure-tolerant plans (``ft-plan``).
+
+A campaign runs many ``ft-plan`` cells of one task variant from the same start (one seed,
+or the same seed's noise); they differ only in their failures, which come after the plan is
+made, so they share one plan. :func:`~ftcontrol.planning.planner.plan_motion` is
+deterministic in its inputs; the key holds all of them: the model file (path, size,
+modification time), the scenario's ``[model]`` and ``[path]`` sections, the start
+configuration's bytes, the start target, the speed limits and the search settings. A hit
+returns the same frozen :class:`~ftcontrol.planning.planner.FTPlan`: results are the same as
+without the cache. (Each worker process of a campaign plans each variant it meets once; the
+first cell, run before the workers fork, plans the first variant for all of them.)
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ftcontrol.core.kinematics import ArmKinematics
+from ftcontrol.memo import LRUCache, file_stamp
+from ftcontrol.planning.oracle import build_reach_problem
+from ftcontrol.planning.planner import PLAN_SEARCH, FTPlan, PlanSettings, plan_motion
+from ftcontrol.sim.scenario import Scenario
+from ftcontrol.sim.trajectories import Path as TargetPath
+
+__all__ = ["CACHE_SIZE", "cached_plan", "plan_for"]
+
+CACHE_SIZE = 16
+"""Plans kept per process (least recently used dropped first)."""
+
+_CACHE: LRUCache[tuple[Any, ...], FTPlan] = LRUCache(CACHE_SIZE)
+
+
+def plan_for(kin: ArmKinematics, path: TargetPath, q0: NDArray[np.float64], speed: NDArray[np.float64],
+             settings: PlanSettings = PLAN_SEARCH) -> FTPlan:
+    """The plan of ``path`` from ``q0`` under the joint speed limits ``speed`` (rad/s), no cache."""
+    problem = build_reach_problem(kin, path, samples=settings.samples, speed=speed)
+    return plan_motion(problem, q0, settings)
+
+
+def cached_plan(sc: Scenario, kin: ArmKinematics, path: TargetPath, q0: NDArray[np.float64],
+                speed: NDArray[np.float64], settings: PlanSettings = PLAN_SEARCH) -> FTPlan:
+    """:func:`plan_for`, computed once per key (module docstring) in this process."""
+    start = path.sample(0.0).position
+    key = (*file_stamp(sc.model_path), sc.model.model_dump_json(), sc.path.model_dump_json(),
+           np.asarray(q0, dtype=np.float64).tobytes(), np.asarray(start, dtype=np.float64).tobytes(),
+           np.asarray(speed, dtype=np.float64).tobytes(), repr(settings))
+    return _CACHE.get_or_make(key, lambda: plan_for(kin, path, q0, speed, settings))

@@ -10,9 +10,12 @@ the oracle then *continues* the reduced arm (the other ``n - 1`` joints) from ``
     dq_F = J_F^T (J_F J_F^T + lambda I)^{-1} e + (I - J_F^+ J_F) z,    e = S [(p* - p)/L; e_o]
 
 (``F`` the free joints, ``J_F`` their columns of the scaled task Jacobian, ``S`` the task's
-rows, ``L`` the characteristic length, ``e_o`` the orientation error as a rotation vector; ``z``
-a small null-space step away from the joint limits) is run from the previous sample's
-solution until ``||e|| <= tol`` (task units). The lock *survives* when every later sample
+rows, ``L`` the characteristic length, ``e_o`` the orientation error as a rotation vector; ``z``,
+at the first iteration only, a self-motion step of at most 0.3 of the sample's step bound,
+up the gradient of ``log det(J_F J_F^T)`` (the reduced arm's manipulability: away from the
+boundary of what it can reach) and away from the joint limits, :meth:`ReducedArmIK.drift`;
+zero where the reduced arm has no null space) is run from the previous sample's solution
+until ``||e|| <= tol`` (task units). The lock *survives* when every later sample
 converges within the real joint limits and, between consecutive samples, every joint moves
 at most ``min(max_jump, speed_i (t_{j+1} - t_j) * speed_slack)`` rad (a larger move is a branch
 change or a motion faster than the joint's speed limit: the controller could not follow it).
@@ -27,8 +30,7 @@ What a verdict certifies, and what it does not:
   its branch and the verdict is exact up to resolution (the tests check it against the
   closed-form inverse kinematics). Where it is still redundant (the iiwa under the position
   task: 6 joints, 3 task rows) the continuation follows one motion of a 3-D self-motion
-  manifold (minimum-norm steps, nudged away from the limits); another motion might have
-  gone on.
+  manifold (minimum-norm steps with the drift ``z``); another motion might have gone on.
 
 :func:`lock_survives` answers one lock; :func:`survival_map` (what the risk map and the
 planner call) answers every ``(joint, instant)`` of a whole motion ``q(t)``.
@@ -68,6 +70,7 @@ DEFAULT_SAMPLES = 48
 
 _MARGIN = 1e-3  # rad kept inside the real joint ranges
 _ITERS = 40  # Newton iterations per sample at most
+_DRIFT = 0.3  # the continuation's self-motion per sample, as a share of the smallest step bound
 
 
 @dataclass(frozen=True)
@@ -206,14 +209,13 @@ class ReducedArmIK:
         e6 = np.concatenate([(pr.positions[k] - p) / kin.scale, orientation_error(pr.quats[k], self._quat)])
         return e6[self.rows], kin.jacobian(d)
 
-    def solve(self, q: FloatArray, free: NDArray[np.bool_], k: int, *, nullspace: FloatArray | None = None,
-              limit_push: float = 0.0) -> tuple[FloatArray | None, float]:
+    def solve(self, q: FloatArray, free: NDArray[np.bool_], k: int, *,
+              nullspace: FloatArray | None = None) -> tuple[FloatArray | None, float]:
         """``q`` with its ``free`` joints moved onto sample ``k``: ``(solution or None, residual)``.
 
         ``nullspace`` (``(n,)``, rad) is a step asked for in the free joints' null space at the
-        first iteration (the planner's self-motion samples); ``limit_push`` scales a step away
-        from the joint limits, also at the first iteration only (``z_j = -limit_push s_j^7``,
-        ``s_j = (q_j - mid_j) / half_j``); the later iterations are plain Newton steps."""
+        first iteration (the planner's self-motion samples, the continuation's drift); the
+        later iterations are plain Newton steps."""
         pr = self.problem
         qq = np.clip(np.asarray(q, dtype=np.float64).copy(), pr.lower, pr.upper)
         prev = math.inf
@@ -221,7 +223,7 @@ class ReducedArmIK:
         for it in range(_ITERS):
             e, J = self.error_jacobian(qq, k)
             err = float(np.linalg.norm(e))
-            if err <= pr.tol and (it > 0 or (nullspace is None and limit_push == 0.0)):
+            if err <= pr.tol and (it > 0 or nullspace is None):
                 return qq, err
             if it >= 10 and err > 0.7 * prev:  # stalled: out of reach or pressed on a limit
                 return None, err
@@ -229,20 +231,37 @@ class ReducedArmIK:
             Jf = J[:, free]
             A = Jf @ Jf.T + 1e-10 * np.eye(Jf.shape[0])
             step = Jf.T @ np.linalg.solve(A, e)
-            z = None
             if it == 0 and nullspace is not None:
                 z = np.asarray(nullspace, dtype=np.float64)[free]
-            if it == 0 and limit_push > 0.0:
-                s = (qq[free] - self.mid[free]) / self.half[free]
-                push = -limit_push * s**7
-                z = push if z is None else z + push
-            if z is not None:
                 step += z - Jf.T @ np.linalg.solve(A, Jf @ z)
             norm = float(np.linalg.norm(step))
             if norm > 0.5:
                 step *= 0.5 / norm
             qq[free] = np.clip(qq[free] + step, pr.lower[free], pr.upper[free])
         return None, err
+
+    def drift(self, q: FloatArray, free: NDArray[np.bool_], k: int, budget: float) -> FloatArray:
+        """``(n,)`` the continuation's self-motion step at ``q`` (on sample ``k``): away from
+        the joint limits (``-s_j^7``, ``s_j = (q_j - mid_j) / half_j``) and up the gradient of
+        ``log det(J_F J_F^T)`` (the reduced arm's manipulability: away from the boundary of
+        what it can reach), of norm at most ``budget`` rad; zero on the locked joints."""
+        kin, d = self.kin, self.data
+        kin.set_q(d, q)
+        J6 = kin.spatial_jacobian(d)
+        J = kin.task_jacobian(J6)
+        Jf = J[:, free]
+        z = np.zeros(q.size)
+        if Jf.shape[1] > Jf.shape[0]:
+            H = kin.task_hessian(J6)[np.ix_(free, np.arange(J.shape[0]), free)]  # (f, m, f)
+            W = np.linalg.solve(Jf @ Jf.T + 1e-10 * np.eye(Jf.shape[0]), Jf)  # A^-1 J_F
+            g = 2.0 * np.einsum("ac,kac->k", W, H)
+            gn = float(np.linalg.norm(g))
+            if gn > 1e-12:
+                z[free] = g / gn
+        s = (q[free] - self.mid[free]) / self.half[free]
+        z[free] -= 4.0 * s**7
+        zn = float(np.linalg.norm(z))
+        return z * (budget / zn) if zn > budget else z
 
 
 def _free(n: int, joint: int) -> NDArray[np.bool_]:
@@ -279,14 +298,14 @@ def lock_survives(problem: ReachProblem, q_at_lock: ArrayLike, joint: int, k: in
         raise InputError(f"sample index must be in 0..{last}, got {k}", field="k")
     solver = ik or ReducedArmIK(problem)
     free = _free(n, int(joint))
-    push = 0.05
     cur, err = solver.solve(q, free, int(k))
     out = [q if cur is None else cur]
     if cur is None:
         return LockVerdict(False, int(k), float(problem.times[k]), err, "unreachable", np.array(out))
     worst = err
     for j in range(int(k) + 1, last + 1):
-        nxt, err = solver.solve(cur, free, j, limit_push=push)
+        budget = _DRIFT * float(np.min(problem.step_bound(j - 1)))
+        nxt, err = solver.solve(cur, free, j, nullspace=solver.drift(cur, free, j - 1, budget))
         if nxt is None:
             return LockVerdict(False, j, float(problem.times[j]), max(worst, err), "unreachable", np.array(out))
         move = np.abs(nxt - cur)

@@ -11,7 +11,8 @@ the oracle then *continues* the reduced arm (the other ``n - 1`` joints) from ``
 
 (``F`` the free joints, ``J_F`` their columns of the scaled task Jacobian, ``S`` the task's
 rows, ``L`` the characteristic length, ``e_o`` the orientation error as a rotation vector; ``z``,
-at the first iteration only, a self-motion step of at most 0.3 of the sample's step bound,
+at the first iteration only, a self-motion step of at most a share ``d`` of the sample's
+smallest step bound,
 up the gradient of ``log det(J_F J_F^T)`` (the reduced arm's manipulability: away from the
 boundary of what it can reach) and away from the joint limits, :meth:`ReducedArmIK.drift`;
 zero where the reduced arm has no null space) is run from the previous sample's solution
@@ -19,6 +20,8 @@ until ``||e|| <= tol`` (task units). The lock *survives* when every later sample
 converges within the real joint limits and, between consecutive samples, every joint moves
 at most ``min(max_jump, speed_i (t_{j+1} - t_j) * speed_slack)`` rad (a larger move is a branch
 change or a motion faster than the joint's speed limit: the controller could not follow it).
+The continuation is tried with each share ``d`` of :attr:`ReachProblem.drifts` in turn (by
+default 0: minimum-norm steps, then 0.3) until one survives.
 
 What a verdict certifies, and what it does not:
 
@@ -54,6 +57,7 @@ from ftcontrol.sim.trajectories import Path as TargetPath
 
 __all__ = [
     "DEFAULT_SAMPLES",
+    "DRIFTS",
     "LockVerdict",
     "ReachProblem",
     "ReducedArmIK",
@@ -70,7 +74,9 @@ DEFAULT_SAMPLES = 48
 
 _MARGIN = 1e-3  # rad kept inside the real joint ranges
 _ITERS = 40  # Newton iterations per sample at most
-_DRIFT = 0.3  # the continuation's self-motion per sample, as a share of the smallest step bound
+DRIFTS = (0.0, 0.3)
+"""The continuations :func:`lock_survives` tries, in order, until one survives: the share of the
+smallest step bound its self-motion drift may take per sample (0: plain minimum-norm steps)."""
 
 
 @dataclass(frozen=True)
@@ -90,6 +96,7 @@ class ReachProblem:
             sampling: the controller moves continuously, the check is between samples).
         max_jump: largest joint move between consecutive samples (rad).
         tol: task error at which a sample has converged (task units: m / L and rad).
+        drifts: the continuations tried (:data:`DRIFTS`).
     """
 
     kinematics: ArmKinematics
@@ -102,6 +109,7 @@ class ReachProblem:
     speed_slack: float = 1.5
     max_jump: float = 0.35
     tol: float = 1e-7
+    drifts: tuple[float, ...] = DRIFTS
 
     @property
     def samples(self) -> int:
@@ -125,7 +133,7 @@ class ReachProblem:
 
 def build_reach_problem(
     kin: ArmKinematics, path: TargetPath, *, samples: int = DEFAULT_SAMPLES, speed: ArrayLike | None = None,
-    speed_slack: float = 1.5, max_jump: float = 0.35, tol: float = 1e-7,
+    speed_slack: float = 1.5, max_jump: float = 0.35, tol: float = 1e-7, drifts: Sequence[float] = DRIFTS,
 ) -> ReachProblem:
     """The :class:`ReachProblem` of ``path`` at ``samples + 1`` evenly spaced times.
 
@@ -134,7 +142,7 @@ def build_reach_problem(
         path: the end-effector target path (e.g. ``Simulation.path``).
         samples: ``N``, the number of intervals (>= 1).
         speed: ``(n,)`` joint speed limits (rad/s), or one value, or None for none.
-        speed_slack, max_jump, tol: see :class:`ReachProblem`.
+        speed_slack, max_jump, tol, drifts: see :class:`ReachProblem`.
 
     Raises:
         InputError: ``samples < 1``, a non-positive speed limit, slack or tolerance.
@@ -157,7 +165,10 @@ def build_reach_problem(
     rng = kin.range
     lower = np.where(np.isfinite(rng[:, 0]), rng[:, 0] + _MARGIN, -math.pi)
     upper = np.where(np.isfinite(rng[:, 1]), rng[:, 1] - _MARGIN, math.pi)
-    return ReachProblem(kin, times, pos, quat, lower, upper, sp, float(speed_slack), float(max_jump), float(tol))
+    if not drifts or any(not 0 <= d <= 1 for d in drifts):
+        raise InputError(f"needs one or more shares in [0, 1], got {list(drifts)}", field="drifts")
+    return ReachProblem(kin, times, pos, quat, lower, upper, sp, float(speed_slack), float(max_jump), float(tol),
+                        tuple(float(d) for d in drifts))
 
 
 class LockVerdict(NamedTuple):
@@ -299,17 +310,31 @@ def lock_survives(problem: ReachProblem, q_at_lock: ArrayLike, joint: int, k: in
     solver = ik or ReducedArmIK(problem)
     free = _free(n, int(joint))
     cur, err = solver.solve(q, free, int(k))
-    out = [q if cur is None else cur]
     if cur is None:
-        return LockVerdict(False, int(k), float(problem.times[k]), err, "unreachable", np.array(out))
+        return LockVerdict(False, int(k), float(problem.times[k]), err, "unreachable", q[None, :].copy())
+    best: LockVerdict | None = None
+    for share in problem.drifts:
+        v = _continue(problem, solver, cur, err, free, int(k), share)
+        if v.survives:
+            return v
+        if best is None or v.first_failing > best.first_failing:
+            best = v
+    assert best is not None
+    return best
+
+
+def _continue(problem: ReachProblem, solver: ReducedArmIK, cur: FloatArray, err: float, free: NDArray[np.bool_],
+              k: int, share: float) -> LockVerdict:
+    """One continuation of the reduced arm from ``cur`` (on sample ``k``), with drift ``share``."""
+    out = [cur]
     worst = err
-    for j in range(int(k) + 1, last + 1):
-        budget = _DRIFT * float(np.min(problem.step_bound(j - 1)))
-        nxt, err = solver.solve(cur, free, j, nullspace=solver.drift(cur, free, j - 1, budget))
+    for j in range(k + 1, problem.samples):
+        bound = problem.step_bound(j - 1)
+        z = solver.drift(cur, free, j - 1, share * float(np.min(bound))) if share > 0 else None
+        nxt, err = solver.solve(cur, free, j, nullspace=z)
         if nxt is None:
             return LockVerdict(False, j, float(problem.times[j]), max(worst, err), "unreachable", np.array(out))
         move = np.abs(nxt - cur)
-        bound = problem.step_bound(j - 1)
         if np.any(move > bound):
             why = "jump" if np.any(move > problem.max_jump) else "speed"
             return LockVerdict(False, j, float(problem.times[j]), max(worst, err), why, np.array(out))

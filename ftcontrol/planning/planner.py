@@ -7,12 +7,18 @@ and the arm's start ``q_0`` (the simulation's start configuration: the plan star
 arm is), the planner builds layers ``V_0 = {q_0}, V_1, .., V_N`` of configurations on the
 path (``f(q) = x_k`` for ``q in V_k``) and picks one per layer:
 
-1. **Sampling the self-motion manifold.** Layer ``k + 1`` is grown from the kept nodes of
-   layer ``k``: each node's minimum-norm continuation onto ``x_{k+1}`` and ``2 (n - m)``
-   continuations that first step along a null-space direction ``+-b_j`` (an orthonormal basis
-   of the null space of ``J(q)``, scaled to the speed budget ``speed dt``). Of these, at most
-   ``candidates`` are kept: half by the best value of their parent, the rest spread out
-   (farthest-point selection), so the layer covers the manifold the speed limits can reach.
+1. **Sampling the self-motion manifold.** First, *attractors*: at every ``attractor_every``-th
+   layer, ``attractor_draws`` solutions of the inverse kinematics from uniform draws within
+   the limits (the manifold sampled globally), scored as in 2.; the ``attractors`` best of
+   each layer are kept. Then layer ``k + 1`` is grown from the kept nodes of layer ``k``: each
+   node's minimum-norm continuation onto ``x_{k+1}``, ``2 (n - m)`` continuations that first
+   step along a null-space direction ``+-b_j`` (an orthonormal basis of the null space of
+   ``J(q)``) and one towards each attractor ``a`` (the step ``P (a - q)``, ``P = B B^T``), each
+   step scaled to at most 0.8 of the speed budget ``speed dt``. Of these, at most
+   ``candidates`` are kept: the nominal's child, the best of each attractor's *lane* (the
+   nodes heading for it), the best by their parent's value up to half, the rest spread out
+   (farthest-point selection), so that the layer covers the manifold the speed limits can
+   reach and keeps a way towards every attractor.
 2. **Scoring.** At every ``lock_every``-th layer (the *lock instants*) each node ``q`` is scored
    by the oracle: ``s(q) = #{i : lock_survives(problem, q, i, k).survives}``, the joints whose
    lock there leaves the rest of the path reachable (other layers score 0).
@@ -29,6 +35,7 @@ graph (its nodes are the first children), so the plan scores at least as well as
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections.abc import Callable
@@ -57,16 +64,23 @@ class PlanSettings:
         samples: ``N``, path intervals (layers ``0 .. N``).
         candidates: nodes kept per layer.
         lock_every: a lock instant every this many layers.
-        seed: seeds the tie-breaking draws (the search is otherwise deterministic).
+        attractor_every: a layer of attractors every this many layers.
+        attractor_draws: inverse-kinematics draws per attractor layer.
+        attractors: attractors kept per attractor layer (the best scored).
+        seed: seeds the attractors' draws (the search is otherwise deterministic).
     """
 
     samples: int = 48
-    candidates: int = 12
+    candidates: int = 24
     lock_every: int = 2
+    attractor_every: int = 6
+    attractor_draws: int = 24
+    attractors: int = 2
     seed: int = 0
 
     def __post_init__(self) -> None:
-        for name, low in (("samples", 1), ("candidates", 1), ("lock_every", 1)):
+        for name, low in (("samples", 1), ("candidates", 1), ("lock_every", 1), ("attractor_every", 1),
+                          ("attractor_draws", 0), ("attractors", 0)):
             v = getattr(self, name)
             if not isinstance(v, int) or v < low:
                 raise InputError(f"must be an integer >= {low}, got {v!r}", field=name)
@@ -135,8 +149,7 @@ class FTPlan:
             "nominal_score": self.nominal_score, "planning_time": self.planning_time,
             "lock_instants": self.lock_instants.tolist(), "survives": self.survives.astype(int).tolist(),
             "nominal_q": self.nominal_q.tolist(), "nominal_survives": self.nominal_survives.astype(int).tolist(),
-            "settings": {"samples": self.settings.samples, "candidates": self.settings.candidates,
-                         "lock_every": self.settings.lock_every, "seed": self.settings.seed},
+            "settings": dataclasses.asdict(self.settings),
             "nodes": self.nodes,
         }
 
@@ -144,7 +157,7 @@ class FTPlan:
 @dataclass
 class _Layer:
     q: FloatArray  # (M, n)
-    parent: NDArray[np.int64]  # (M,) the node of the previous layer it came from
+    lane: NDArray[np.int64]  # (M,) the attractor each node heads for (-1: none)
     value: FloatArray  # (M,) DP value
     motion: FloatArray  # (M,) accumulated squared motion (tie-break)
     back: NDArray[np.int64]  # (M,) DP predecessor
@@ -159,34 +172,82 @@ def _null_basis(J: FloatArray) -> FloatArray:
     return vt[rank:].T  # type: ignore[no-any-return]
 
 
-def _children(ik: ReducedArmIK, problem: ReachProblem, q: FloatArray, k: int) -> list[FloatArray]:
-    """Configurations on sample ``k + 1`` reached from ``q`` (on sample ``k``) within the speed
-    limits: the minimum-norm continuation first, then one per null-space direction."""
+def _attractors(problem: ReachProblem, ik: ReducedArmIK, settings: PlanSettings) -> FloatArray:
+    """``(A, n)`` configurations the search steers towards: at every ``attractor_every``-th
+    layer, ``attractor_draws`` inverse-kinematics solutions from uniform draws within the
+    limits, scored by the oracle at that layer; the ``attractors`` best of each (ties: the
+    first drawn)."""
+    rng = np.random.default_rng(settings.seed)
+    every = np.ones(problem.n, dtype=bool)
+    out = []
+    for k in range(settings.attractor_every, problem.samples - 1, settings.attractor_every):
+        sols = []
+        for _ in range(settings.attractor_draws):
+            sol, _ = ik.solve(rng.uniform(problem.lower, problem.upper), every, k)
+            if sol is not None:
+                sols.append(sol)
+        if not sols:
+            continue
+        scores = np.array([_score(problem, ik, q, k).sum() for q in sols])
+        for i in np.argsort(-scores, kind="stable")[: settings.attractors]:
+            out.append(sols[int(i)])
+    return np.array(out).reshape(-1, problem.n)
+
+
+def _directions(ik: ReducedArmIK, problem: ReachProblem, q: FloatArray, k: int, attractors: FloatArray,
+                bound: FloatArray) -> list[tuple[int, FloatArray | None]]:
+    """``(lane, null-space step)`` pairs from ``q`` at layer ``k``: none (minimum norm), the
+    null-space basis both ways, and towards each attractor, each at the speed budget."""
+    _, J = ik.error_jacobian(q, k)
+    basis = _null_basis(J)
+    out: list[tuple[int, FloatArray | None]] = [(-1, None)]
+    for j in range(basis.shape[1]):
+        for sgn in (1.0, -1.0):
+            out.append((-1, sgn * basis[:, j]))
+    P = basis @ basis.T
+    for a, target in enumerate(attractors):
+        out.append((a, P @ (target - q)))
+    scaled: list[tuple[int, FloatArray | None]] = [out[0]]
+    for lane, d in out[1:]:
+        assert d is not None
+        peak = float(np.max(np.abs(d) / bound))
+        if peak > 1e-9:
+            scaled.append((lane, d * min(1.0, 0.8 / peak) if lane >= 0 else d * (0.8 / peak)))
+    return scaled
+
+
+def _children(ik: ReducedArmIK, problem: ReachProblem, q: FloatArray, k: int,
+              attractors: FloatArray) -> list[tuple[int, FloatArray]]:
+    """``(lane, configuration)`` on sample ``k + 1`` reached from ``q`` (on sample ``k``)
+    within the speed limits: the minimum-norm continuation first, then one per direction."""
     every = np.ones(problem.n, dtype=bool)
     bound = problem.step_bound(k) / problem.speed_slack
     out = []
-    _, J = ik.error_jacobian(q, k)
-    basis = _null_basis(J)
-    dirs: list[FloatArray | None] = [None]
-    scale = float(np.min(np.where(np.isfinite(bound), bound, problem.max_jump)))
-    for j in range(basis.shape[1]):
-        for sgn in (1.0, -1.0):
-            dirs.append(sgn * 0.8 * scale * basis[:, j] / max(float(np.max(np.abs(basis[:, j]))), 1e-12))
-    for d in dirs:
+    for lane, d in _directions(ik, problem, q, k, attractors, bound):
         sol, _ = ik.solve(q, every, k + 1, nullspace=d)
         if sol is not None and np.all(np.abs(sol - q) <= bound):
-            out.append(sol)
+            out.append((lane, sol))
     return out
 
 
-def _select(cands: FloatArray, inherited: FloatArray, keep: int) -> NDArray[np.int64]:
-    """Indices of at most ``keep`` candidates: the first (the nominal's child) and the best by
-    inherited value, then farthest-point spread."""
+def _select(cands: FloatArray, lanes: NDArray[np.int64], inherited: FloatArray, keep: int) -> NDArray[np.int64]:
+    """Indices of at most ``keep`` candidates: the first (the nominal's child), the best of
+    each lane by inherited value, then the best by value, then farthest-point spread."""
     m = cands.shape[0]
     if m <= keep:
         return np.arange(m)
-    order = np.lexsort((np.arange(m), -inherited))
-    chosen = [0] + [int(i) for i in order if i != 0][: max(0, keep // 2 - 1)]
+    order = [int(i) for i in np.lexsort((np.arange(m), -inherited))]
+    chosen = [0]
+    for lane in np.unique(lanes[lanes >= 0]):
+        best = next(i for i in order if lanes[i] == lane)
+        if best not in chosen and len(chosen) < keep:
+            chosen.append(best)
+    target = min(keep, max(len(chosen), keep // 2))
+    for i in order:
+        if len(chosen) >= target:
+            break
+        if i not in chosen:
+            chosen.append(i)
     dist = np.min(np.linalg.norm(cands[:, None, :] - cands[chosen][None, :, :], axis=2), axis=1)
     while len(chosen) < keep:
         i = int(np.argmax(dist))
@@ -210,33 +271,34 @@ def _link(prev: _Layer, q: FloatArray, bound: FloatArray) -> tuple[FloatArray, F
     value = np.where(ok, prev.value[None, :], -np.inf)
     motion = np.where(ok, prev.motion[None, :] + step, np.inf)
     # lexicographic best: the largest value, then the smallest motion
-    key = value * 1e6 - np.where(np.isfinite(motion), motion, 0.0)
-    key = np.where(ok, key, -np.inf)
+    key = np.where(ok, value * 1e6 - np.where(np.isfinite(motion), motion, 0.0), -np.inf)
     best = np.argmax(key, axis=1)
     rows = np.arange(q.shape[0])
     return value[rows, best], motion[rows, best], best.astype(np.int64)
 
 
 def _grow(problem: ReachProblem, ik: ReducedArmIK, prev: _Layer, k: int, settings: PlanSettings,
-          lock: bool) -> _Layer:
+          attractors: FloatArray, lock: bool) -> _Layer:
     """Layer ``k + 1`` from layer ``k``: children, selection, scores, links."""
-    cands, parents = [], []
+    cands, lanes, parents = [], [], []
     order = [0] + [int(a) for a in np.argsort(-prev.value, kind="stable") if a != 0]  # the nominal's node first
     for a in order:
-        for c in _children(ik, problem, prev.q[a], k):
+        for lane, c in _children(ik, problem, prev.q[a], k, attractors):
             cands.append(c)
-            parents.append(int(a))
+            lanes.append(lane if lane >= 0 else int(prev.lane[a]))
+            parents.append(a)
     if not cands:
         raise _NoMotion(k + 1)
     Q = np.array(cands)
+    lane_arr = np.asarray(lanes, dtype=np.int64)
     par = np.asarray(parents, dtype=np.int64)
-    sel = _select(Q, prev.value[par], settings.candidates)
-    Q, par = Q[sel], par[sel]
+    sel = _select(Q, lane_arr, prev.value[par], settings.candidates)
+    Q, lane_arr = Q[sel], lane_arr[sel]
     n = problem.n
     surv = np.array([_score(problem, ik, q, k + 1) for q in Q]) if lock else np.zeros((Q.shape[0], n), dtype=bool)
     score = surv.sum(axis=1).astype(np.int64)
     value, motion, back = _link(prev, Q, problem.step_bound(k) / problem.speed_slack)
-    return _Layer(Q, par, value + score, motion, back, score, surv)
+    return _Layer(Q, lane_arr, value + score, motion, back, score, surv)
 
 
 class _NoMotion(Exception):
@@ -270,12 +332,14 @@ def plan_motion(problem: ReachProblem, q0: ArrayLike, settings: PlanSettings = P
         raise InputError("the start configuration does not reach the path's first sample", field="q0")
     locks = np.arange(0, problem.samples, settings.lock_every, dtype=np.int64)
     s0 = _score(problem, ik, start, 0)
-    layers = [_Layer(start[None, :], np.zeros(1, dtype=np.int64), np.array([float(s0.sum())]), np.zeros(1),
+    attractors = _attractors(problem, ik, settings)
+    layers = [_Layer(start[None, :], np.full(1, -1, dtype=np.int64), np.array([float(s0.sum())]), np.zeros(1),
                      np.zeros(1, dtype=np.int64), np.array([int(s0.sum())]), s0[None, :])]
     total = problem.samples - 1
     try:
         for k in range(total):
-            layers.append(_grow(problem, ik, layers[-1], k, settings, lock=(k + 1) % settings.lock_every == 0))
+            layers.append(_grow(problem, ik, layers[-1], k, settings, attractors,
+                                lock=(k + 1) % settings.lock_every == 0))
             if progress is not None:
                 progress(k + 1, total)
     except _NoMotion as exc:

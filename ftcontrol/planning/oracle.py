@@ -10,12 +10,18 @@ the oracle then *continues* the reduced arm (the other ``n - 1`` joints) from ``
     dq_F = J_F^T (J_F J_F^T + lambda I)^{-1} e + (I - J_F^+ J_F) z,    e = S [(p* - p)/L; e_o]
 
 (``F`` the free joints, ``J_F`` their columns of the scaled task Jacobian, ``S`` the task's
-rows, ``L`` the characteristic length, ``e_o`` the orientation error as a rotation vector; ``z``
-a small null-space step away from the joint limits) is run from the previous sample's
-solution until ``||e|| <= tol`` (task units). The lock *survives* when every later sample
+rows, ``L`` the characteristic length, ``e_o`` the orientation error as a rotation vector; ``z``,
+at the first iteration only, a self-motion step of at most a share ``d`` of the sample's
+smallest step bound,
+up the gradient of ``log det(J_F J_F^T)`` (the reduced arm's manipulability: away from the
+boundary of what it can reach) and away from the joint limits, :meth:`ReducedArmIK.drift`;
+zero where the reduced arm has no null space) is run from the previous sample's solution
+until ``||e|| <= tol`` (task units). The lock *survives* when every later sample
 converges within the real joint limits and, between consecutive samples, every joint moves
 at most ``min(max_jump, speed_i (t_{j+1} - t_j) * speed_slack)`` rad (a larger move is a branch
 change or a motion faster than the joint's speed limit: the controller could not follow it).
+The continuation is tried with each share ``d`` of :attr:`ReachProblem.drifts` in turn (by
+default 0: minimum-norm steps, then 0.3) until one survives.
 
 What a verdict certifies, and what it does not:
 
@@ -27,8 +33,7 @@ What a verdict certifies, and what it does not:
   its branch and the verdict is exact up to resolution (the tests check it against the
   closed-form inverse kinematics). Where it is still redundant (the iiwa under the position
   task: 6 joints, 3 task rows) the continuation follows one motion of a 3-D self-motion
-  manifold (minimum-norm steps, nudged away from the limits); another motion might have
-  gone on.
+  manifold (minimum-norm steps with the drift ``z``); another motion might have gone on.
 
 :func:`lock_survives` answers one lock; :func:`survival_map` (what the risk map and the
 planner call) answers every ``(joint, instant)`` of a whole motion ``q(t)``.
@@ -52,6 +57,7 @@ from ftcontrol.sim.trajectories import Path as TargetPath
 
 __all__ = [
     "DEFAULT_SAMPLES",
+    "DRIFTS",
     "LockVerdict",
     "ReachProblem",
     "ReducedArmIK",
@@ -68,6 +74,9 @@ DEFAULT_SAMPLES = 48
 
 _MARGIN = 1e-3  # rad kept inside the real joint ranges
 _ITERS = 40  # Newton iterations per sample at most
+DRIFTS = (0.0, 0.3)
+"""The continuations :func:`lock_survives` tries, in order, until one survives: the share of the
+smallest step bound its self-motion drift may take per sample (0: plain minimum-norm steps)."""
 
 
 @dataclass(frozen=True)
@@ -87,7 +96,8 @@ class ReachProblem:
             sampling: the controller moves continuously, the check is between samples).
         max_jump: largest joint move between consecutive samples (rad).
         tol: task error at which a sample has converged (task units: m / L and rad).
-        clearance: the obstacle clearance ``q -> m`` (:class:`ftcontrol.sim.obstacles.Clearance`)
+        drifts: the continuations tried (:data:`DRIFTS`).
+        clearance: the obstacle clearance ``q -> m`` (:class:`ftcontrol.sim.clearance.Clearance`)
             every configuration of a continuation must keep at least ``clearance_margin``
             (reason ``obstacle`` otherwise); None: no obstacles.
         clearance_margin: m.
@@ -103,6 +113,7 @@ class ReachProblem:
     speed_slack: float = 1.5
     max_jump: float = 0.35
     tol: float = 1e-7
+    drifts: tuple[float, ...] = DRIFTS
     clearance: Callable[[FloatArray], float] | None = None
     clearance_margin: float = 0.0
 
@@ -132,7 +143,7 @@ class ReachProblem:
 
 def build_reach_problem(
     kin: ArmKinematics, path: TargetPath, *, samples: int = DEFAULT_SAMPLES, speed: ArrayLike | None = None,
-    speed_slack: float = 1.5, max_jump: float = 0.35, tol: float = 1e-7,
+    speed_slack: float = 1.5, max_jump: float = 0.35, tol: float = 1e-7, drifts: Sequence[float] = DRIFTS,
     clearance: Callable[[FloatArray], float] | None = None, clearance_margin: float = 0.0,
 ) -> ReachProblem:
     """The :class:`ReachProblem` of ``path`` at ``samples + 1`` evenly spaced times.
@@ -142,7 +153,7 @@ def build_reach_problem(
         path: the end-effector target path (e.g. ``Simulation.path``).
         samples: ``N``, the number of intervals (>= 1).
         speed: ``(n,)`` joint speed limits (rad/s), or one value, or None for none.
-        speed_slack, max_jump, tol, clearance, clearance_margin: see :class:`ReachProblem`
+        speed_slack, max_jump, tol, drifts, clearance, clearance_margin: see :class:`ReachProblem`
             (``clearance=Clearance.for_scenario(sc)``, ``clearance_margin=...margin``: obstacles respected).
 
     Raises:
@@ -166,8 +177,10 @@ def build_reach_problem(
     rng = kin.range
     lower = np.where(np.isfinite(rng[:, 0]), rng[:, 0] + _MARGIN, -math.pi)
     upper = np.where(np.isfinite(rng[:, 1]), rng[:, 1] - _MARGIN, math.pi)
+    if not drifts or any(not 0 <= d <= 1 for d in drifts):
+        raise InputError(f"needs one or more shares in [0, 1], got {list(drifts)}", field="drifts")
     return ReachProblem(kin, times, pos, quat, lower, upper, sp, float(speed_slack), float(max_jump), float(tol),
-                        clearance, float(clearance_margin))
+                        tuple(float(d) for d in drifts), clearance, float(clearance_margin))
 
 
 class LockVerdict(NamedTuple):
@@ -220,14 +233,13 @@ class ReducedArmIK:
         e6 = np.concatenate([(pr.positions[k] - p) / kin.scale, orientation_error(pr.quats[k], self._quat)])
         return e6[self.rows], kin.jacobian(d)
 
-    def solve(self, q: FloatArray, free: NDArray[np.bool_], k: int, *, nullspace: FloatArray | None = None,
-              limit_push: float = 0.0) -> tuple[FloatArray | None, float]:
+    def solve(self, q: FloatArray, free: NDArray[np.bool_], k: int, *,
+              nullspace: FloatArray | None = None) -> tuple[FloatArray | None, float]:
         """``q`` with its ``free`` joints moved onto sample ``k``: ``(solution or None, residual)``.
 
         ``nullspace`` (``(n,)``, rad) is a step asked for in the free joints' null space at the
-        first iteration (the planner's self-motion samples); ``limit_push`` scales a step away
-        from the joint limits, also at the first iteration only (``z_j = -limit_push s_j^7``,
-        ``s_j = (q_j - mid_j) / half_j``); the later iterations are plain Newton steps."""
+        first iteration (the planner's self-motion samples, the continuation's drift); the
+        later iterations are plain Newton steps."""
         pr = self.problem
         qq = np.clip(np.asarray(q, dtype=np.float64).copy(), pr.lower, pr.upper)
         prev = math.inf
@@ -235,7 +247,7 @@ class ReducedArmIK:
         for it in range(_ITERS):
             e, J = self.error_jacobian(qq, k)
             err = float(np.linalg.norm(e))
-            if err <= pr.tol and (it > 0 or (nullspace is None and limit_push == 0.0)):
+            if err <= pr.tol and (it > 0 or nullspace is None):
                 return qq, err
             if it >= 10 and err > 0.7 * prev:  # stalled: out of reach or pressed on a limit
                 return None, err
@@ -243,20 +255,37 @@ class ReducedArmIK:
             Jf = J[:, free]
             A = Jf @ Jf.T + 1e-10 * np.eye(Jf.shape[0])
             step = Jf.T @ np.linalg.solve(A, e)
-            z = None
             if it == 0 and nullspace is not None:
                 z = np.asarray(nullspace, dtype=np.float64)[free]
-            if it == 0 and limit_push > 0.0:
-                s = (qq[free] - self.mid[free]) / self.half[free]
-                push = -limit_push * s**7
-                z = push if z is None else z + push
-            if z is not None:
                 step += z - Jf.T @ np.linalg.solve(A, Jf @ z)
             norm = float(np.linalg.norm(step))
             if norm > 0.5:
                 step *= 0.5 / norm
             qq[free] = np.clip(qq[free] + step, pr.lower[free], pr.upper[free])
         return None, err
+
+    def drift(self, q: FloatArray, free: NDArray[np.bool_], k: int, budget: float) -> FloatArray:
+        """``(n,)`` the continuation's self-motion step at ``q`` (on sample ``k``): away from
+        the joint limits (``-s_j^7``, ``s_j = (q_j - mid_j) / half_j``) and up the gradient of
+        ``log det(J_F J_F^T)`` (the reduced arm's manipulability: away from the boundary of
+        what it can reach), of norm at most ``budget`` rad; zero on the locked joints."""
+        kin, d = self.kin, self.data
+        kin.set_q(d, q)
+        J6 = kin.spatial_jacobian(d)
+        J = kin.task_jacobian(J6)
+        Jf = J[:, free]
+        z = np.zeros(q.size)
+        if Jf.shape[1] > Jf.shape[0]:
+            H = kin.task_hessian(J6)[np.ix_(free, np.arange(J.shape[0]), free)]  # (f, m, f)
+            W = np.linalg.solve(Jf @ Jf.T + 1e-10 * np.eye(Jf.shape[0]), Jf)  # A^-1 J_F
+            g = 2.0 * np.einsum("ac,kac->k", W, H)
+            gn = float(np.linalg.norm(g))
+            if gn > 1e-12:
+                z[free] = g / gn
+        s = (q[free] - self.mid[free]) / self.half[free]
+        z[free] -= 4.0 * s**7
+        zn = float(np.linalg.norm(z))
+        return z * (budget / zn) if zn > budget else z
 
 
 def _free(n: int, joint: int) -> NDArray[np.bool_]:
@@ -293,18 +322,32 @@ def lock_survives(problem: ReachProblem, q_at_lock: ArrayLike, joint: int, k: in
         raise InputError(f"sample index must be in 0..{last}, got {k}", field="k")
     solver = ik or ReducedArmIK(problem)
     free = _free(n, int(joint))
-    push = 0.05
     cur, err = solver.solve(q, free, int(k))
-    out = [q if cur is None else cur]
     if cur is None:
-        return LockVerdict(False, int(k), float(problem.times[k]), err, "unreachable", np.array(out))
+        return LockVerdict(False, int(k), float(problem.times[k]), err, "unreachable", q[None, :].copy())
+    best: LockVerdict | None = None
+    for share in problem.drifts:
+        v = _continue(problem, solver, cur, err, free, int(k), share)
+        if v.survives:
+            return v
+        if best is None or v.first_failing > best.first_failing:
+            best = v
+    assert best is not None
+    return best
+
+
+def _continue(problem: ReachProblem, solver: ReducedArmIK, cur: FloatArray, err: float, free: NDArray[np.bool_],
+              k: int, share: float) -> LockVerdict:
+    """One continuation of the reduced arm from ``cur`` (on sample ``k``), with drift ``share``."""
+    out = [cur]
     worst = err
-    for j in range(int(k) + 1, last + 1):
-        nxt, err = solver.solve(cur, free, j, limit_push=push)
+    for j in range(k + 1, problem.samples):
+        bound = problem.step_bound(j - 1)
+        z = solver.drift(cur, free, j - 1, share * float(np.min(bound))) if share > 0 else None
+        nxt, err = solver.solve(cur, free, j, nullspace=z)
         if nxt is None:
             return LockVerdict(False, j, float(problem.times[j]), max(worst, err), "unreachable", np.array(out))
         move = np.abs(nxt - cur)
-        bound = problem.step_bound(j - 1)
         if np.any(move > bound):
             why = "jump" if np.any(move > problem.max_jump) else "speed"
             return LockVerdict(False, j, float(problem.times[j]), max(worst, err), why, np.array(out))

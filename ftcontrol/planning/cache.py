@@ -13,6 +13,7 @@ first cell, run before the workers fork, plans the first variant for all of them
 
 from __future__ import annotations
 
+import json
 from typing import Any
 
 import numpy as np
@@ -22,6 +23,8 @@ from ftcontrol.core.kinematics import ArmKinematics
 from ftcontrol.memo import LRUCache, file_stamp
 from ftcontrol.planning.oracle import build_reach_problem
 from ftcontrol.planning.planner import PLAN_SEARCH, FTPlan, PlanSettings, plan_motion
+from ftcontrol.sim.clearance import Clearance
+from ftcontrol.sim.obstacles import obstacle_limit
 from ftcontrol.sim.scenario import Scenario
 from ftcontrol.sim.trajectories import Path as TargetPath
 
@@ -34,9 +37,12 @@ _CACHE: LRUCache[tuple[Any, ...], FTPlan] = LRUCache(CACHE_SIZE)
 
 
 def plan_for(kin: ArmKinematics, path: TargetPath, q0: NDArray[np.float64], speed: NDArray[np.float64],
-             settings: PlanSettings = PLAN_SEARCH) -> FTPlan:
-    """The plan of ``path`` from ``q0`` under the joint speed limits ``speed`` (rad/s), no cache."""
-    problem = build_reach_problem(kin, path, samples=settings.samples, speed=speed)
+             settings: PlanSettings = PLAN_SEARCH, *, clearance: Clearance | None = None) -> FTPlan:
+    """The plan of ``path`` from ``q0`` under the joint speed limits ``speed`` (rad/s), no cache;
+    ``clearance``: the obstacles' query (every planned and continued configuration keeps its margin)."""
+    margin = 0.0 if clearance is None else clearance.margin
+    problem = build_reach_problem(kin, path, samples=settings.samples, speed=speed, clearance=clearance,
+                                  clearance_margin=margin)
     return plan_motion(problem, q0, settings)
 
 
@@ -46,5 +52,7 @@ def cached_plan(sc: Scenario, kin: ArmKinematics, path: TargetPath, q0: NDArray[
     start = path.sample(0.0).position
     key = (*file_stamp(sc.model_path), sc.model.model_dump_json(), sc.path.model_dump_json(),
            np.asarray(q0, dtype=np.float64).tobytes(), np.asarray(start, dtype=np.float64).tobytes(),
-           np.asarray(speed, dtype=np.float64).tobytes(), repr(settings))
-    return _CACHE.get_or_make(key, lambda: plan_for(kin, path, q0, speed, settings))
+           np.asarray(speed, dtype=np.float64).tobytes(), repr(settings), tuple(ob.model_dump_json() for ob in sc.obstacles),
+           json.dumps(obstacle_limit(sc), sort_keys=True))
+    return _CACHE.get_or_make(key, lambda: plan_for(kin, path, q0, speed, settings,
+                                                    clearance=Clearance.for_scenario(sc) if sc.obstacles else None))

@@ -225,7 +225,7 @@ def _children(ik: ReducedArmIK, problem: ReachProblem, q: FloatArray, k: int,
     out = []
     for lane, d in _directions(ik, problem, q, k, attractors, bound):
         sol, _ = ik.solve(q, every, k + 1, nullspace=d)
-        if sol is not None and np.all(np.abs(sol - q) <= bound):
+        if sol is not None and np.all(np.abs(sol - q) <= bound) and not problem.blocked(sol):  # obstacles kept clear
             out.append((lane, sol))
     return out
 

@@ -38,9 +38,8 @@ def log_risk_map(recording: RunRecording, joint_names: Sequence[str], times: Arr
                          end=rrb.TimeRangeBoundary.absolute(seconds=float(duration)))
     views: list[rrb.View] = [rrb.TimeSeriesView(
         origin="/", contents=["/risk/fatal/**", "/risk/survivable/**"], axis_x=rrb.TimeAxis(view_range=span),
-        name="risk map: a lock of the joint of row 1..n at t (red fatal, green survivable)",
-        axis_y=rrb.ScalarAxis(range=(0.5, J + 0.5), zoom_lock=True),
-        plot_legend=rrb.PlotLegend(corner=rrb.Corner2D.RightBottom, visible=True))]
+        name=f"risk map: a lock at t of the joint of row 1..{J} ({', '.join(joint_names)}): red fatal, green survivable",
+        axis_y=rrb.ScalarAxis(range=(0.5, J + 0.5), zoom_lock=True), plot_legend=rrb.PlotLegend(visible=False))]
     if png is not None:
         recording.rec.log("risk/map", rr.EncodedImage(contents=png, media_type="image/png"), static=True)
         views.append(rrb.Spatial2DView(origin="/risk/map", name="risk map (image)"))

@@ -274,6 +274,19 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_plan(args: argparse.Namespace) -> int:
+    from ftcontrol.experiments.outputs import out_maker
+    from ftcontrol.experiments.planning import plan_scenario
+    from ftcontrol.sim.scenario import load_scenario
+
+    sc = load_scenario(_resolve_scenario_path(args.scenario))
+    with out_maker(args.out, args.force, f"plan-{sc.display_name}") as make:
+        plan, path = plan_scenario(sc, make, samples=args.samples, candidates=args.candidates)
+    print(f"{sc.display_name}: the plan survives {plan.score} of {plan.locks} single locks (the min-norm nominal "
+          f"{plan.nominal_score}); planning time {plan.planning_time:.1f} s; wrote {path}")
+    return 0
+
+
 def cmd_schema(args: argparse.Namespace) -> int:
     import json
 
@@ -369,6 +382,16 @@ def _add_campaign(sub: Any) -> None:
     g.set_defaults(func=cmd_campaign)
 
 
+def _add_plan(sub: Any) -> None:
+    pl = sub.add_parser("plan", help="plan a failure-tolerant nominal motion over the whole path (ft-plan); writes plan.json")
+    pl.add_argument("scenario", help="scenario TOML file, or the name of a shipped scenario")
+    pl.add_argument("--out", help="output folder (default: a fresh runs/plan-<scenario>/<timestamp>)")
+    pl.add_argument("--force", action="store_true", help="replace the results already in --out")
+    pl.add_argument("--samples", type=int, help="path intervals (layers) of the plan (default 48)")
+    pl.add_argument("--candidates", type=int, help="configurations kept per layer (default 24)")
+    pl.set_defaults(func=cmd_plan)
+
+
 def _add_tools(sub: Any) -> None:
     f = sub.add_parser("figures", help="reproduce Fig. 3 and Fig. 4 of the paper (planar 3R)")
     f.add_argument("--out", default="figures", help="output folder (default: figures)")
@@ -418,7 +441,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--version", action="version", version=f"ftcontrol {__version__}")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
-    for add in (_add_analyze, _add_run, _add_compare, _add_campaign, _add_tools):
+    for add in (_add_analyze, _add_run, _add_compare, _add_campaign, _add_plan, _add_tools):
         add(sub)
     return p
 
@@ -431,7 +454,8 @@ def one_line(text: str) -> str:
 
 _COMMAND_MODULES: dict[str, tuple[str, ...]] = {"run": ("ftcontrol.experiments.runner",), "compare": (
     "ftcontrol.experiments.compare",), "campaign": ("ftcontrol.experiments.campaign",), "analyze": (
-    "ftcontrol.core.kinematics", "ftcontrol.io.analysis"), "figures": ("ftcontrol.experiments.figures",)}
+    "ftcontrol.core.kinematics", "ftcontrol.io.analysis"), "figures": ("ftcontrol.experiments.figures",),
+    "plan": ("ftcontrol.experiments.planning",)}
 
 
 def _import_command(args: argparse.Namespace) -> None:

@@ -55,6 +55,7 @@ OUTPUT_NAMES: frozenset[str] = frozenset({
     "summary.csv", "summary.md", "min_r.png", "w.png", "tracking_error.png",  # compare
     "results.csv", "campaign.json", "report.md", "report.json", "tolerance_curve.png",  # campaign
     "fig3_min_reduced_manipulability.png", "fig4_min_relative_manipulability.png", "planar3r_grid.csv",  # figures
+    "plan.json",  # plan
 })
 """Names ftcontrol writes into an output folder (besides ``heatmap_<strategy>.png`` and the
 per-strategy sub-folders)."""

@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 from ftcontrol.core.kinematics import ArmKinematics
 from ftcontrol.memo import LRUCache, file_stamp
 from ftcontrol.planning.oracle import build_reach_problem
-from ftcontrol.planning.planner import PLAN_SEARCH, FTPlan, PlanSettings, plan_motion
+from ftcontrol.planning.planner import PLAN_SEARCH, FTPlan, PlanSettings, Progress, plan_motion
 from ftcontrol.sim.scenario import Scenario
 from ftcontrol.sim.trajectories import Path as TargetPath
 
@@ -34,10 +34,11 @@ _CACHE: LRUCache[tuple[Any, ...], FTPlan] = LRUCache(CACHE_SIZE)
 
 
 def plan_for(kin: ArmKinematics, path: TargetPath, q0: NDArray[np.float64], speed: NDArray[np.float64],
-             settings: PlanSettings = PLAN_SEARCH) -> FTPlan:
-    """The plan of ``path`` from ``q0`` under the joint speed limits ``speed`` (rad/s), no cache."""
+             settings: PlanSettings = PLAN_SEARCH, *, progress: Progress | None = None) -> FTPlan:
+    """The plan of ``path`` from ``q0`` under the joint speed limits ``speed`` (rad/s), no cache
+    (``progress``: see :func:`~ftcontrol.planning.planner.plan_motion`)."""
     problem = build_reach_problem(kin, path, samples=settings.samples, speed=speed)
-    return plan_motion(problem, q0, settings)
+    return plan_motion(problem, q0, settings, progress=progress)
 
 
 def cached_plan(sc: Scenario, kin: ArmKinematics, path: TargetPath, q0: NDArray[np.float64],

@@ -126,6 +126,13 @@ class ReachProblem:
         dt = float(self.times[k + 1] - self.times[k])
         return np.minimum(self.max_jump, self.speed * dt * self.speed_slack)
 
+    def link_bound(self, k: int) -> FloatArray:
+        """``(n,)`` the largest move (rad) of each joint from sample ``k`` to ``k + 1`` that a
+        planned motion may make: ``min(max_jump, speed_i dt)`` (no slack: the controller must
+        track it)."""
+        dt = float(self.times[k + 1] - self.times[k])
+        return np.minimum(self.max_jump, self.speed * dt)
+
     def instant(self, t: float) -> int:
         """The sample nearest to time ``t`` (s)."""
         return int(np.argmin(np.abs(self.times - float(t))))
@@ -236,7 +243,7 @@ class ReducedArmIK:
             err = float(np.linalg.norm(e))
             if err <= pr.tol and (it > 0 or nullspace is None):
                 return qq, err
-            if it >= 10 and err > 0.7 * prev:  # stalled: out of reach or pressed on a limit
+            if it >= 4 and err > 0.5 * prev:  # stalled (Newton converges fast): out of reach or pressed on a limit
                 return None, err
             prev = err
             Jf = J[:, free]
@@ -313,7 +320,8 @@ def lock_survives(problem: ReachProblem, q_at_lock: ArrayLike, joint: int, k: in
     if cur is None:
         return LockVerdict(False, int(k), float(problem.times[k]), err, "unreachable", q[None, :].copy())
     best: LockVerdict | None = None
-    for share in problem.drifts:
+    redundant = int(free.sum()) > problem.kinematics.m  # else no self-motion: every drift is the same continuation
+    for share in problem.drifts if redundant else problem.drifts[:1]:
         v = _continue(problem, solver, cur, err, free, int(k), share)
         if v.survives:
             return v

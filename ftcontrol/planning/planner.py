@@ -22,8 +22,9 @@ path (``f(q) = x_k`` for ``q in V_k``) and picks one per layer:
 2. **Scoring.** At every ``lock_every``-th layer (the *lock instants*) each node ``q`` is scored
    by the oracle: ``s(q) = #{i : lock_survives(problem, q, i, k).survives}``, the joints whose
    lock there leaves the rest of the path reachable (other layers score 0).
-3. **Links.** Node ``a in V_k`` links to ``b in V_{k+1}`` when ``|b_i - a_i| <= speed_i dt_k``
-   for every joint (the speed limits allow the move; no slack: the controller must track it).
+3. **Links.** Node ``a in V_k`` links to ``b in V_{k+1}`` when ``|b_i - a_i| <= min(max_jump,
+   speed_i dt_k)`` for every joint (the speed limits allow the move; no slack: the controller
+   must track it; :meth:`~ftcontrol.planning.oracle.ReachProblem.link_bound`).
 4. **Dynamic programming over the layers.** ``value(b) = s(b) + max_{a -> b} value(a)``, ties
    broken by the smaller accumulated squared motion ``sum ||b - a||^2``; the plan is the
    back-tracked path of the best last node. It is optimal over the sampled graph (not over
@@ -221,7 +222,7 @@ def _children(ik: ReducedArmIK, problem: ReachProblem, q: FloatArray, k: int,
     """``(lane, configuration)`` on sample ``k + 1`` reached from ``q`` (on sample ``k``)
     within the speed limits: the minimum-norm continuation first, then one per direction."""
     every = np.ones(problem.n, dtype=bool)
-    bound = problem.step_bound(k) / problem.speed_slack
+    bound = problem.link_bound(k)
     out = []
     for lane, d in _directions(ik, problem, q, k, attractors, bound):
         sol, _ = ik.solve(q, every, k + 1, nullspace=d)
@@ -297,7 +298,7 @@ def _grow(problem: ReachProblem, ik: ReducedArmIK, prev: _Layer, k: int, setting
     n = problem.n
     surv = np.array([_score(problem, ik, q, k + 1) for q in Q]) if lock else np.zeros((Q.shape[0], n), dtype=bool)
     score = surv.sum(axis=1).astype(np.int64)
-    value, motion, back = _link(prev, Q, problem.step_bound(k) / problem.speed_slack)
+    value, motion, back = _link(prev, Q, problem.link_bound(k))
     return _Layer(Q, lane_arr, value + score, motion, back, score, surv)
 
 

@@ -388,7 +388,7 @@ def _add_plan(sub: Any) -> None:
     pl.add_argument("--out", help="output folder (default: a fresh runs/plan-<scenario>/<timestamp>)")
     pl.add_argument("--force", action="store_true", help="replace the results already in --out")
     pl.add_argument("--samples", type=int, help="path intervals (layers) of the plan (default 48)")
-    pl.add_argument("--candidates", type=int, help="configurations kept per layer (default 24)")
+    pl.add_argument("--candidates", type=int, help="configurations kept per layer (default: 8 per degree of redundancy, at most 24)")
     pl.set_defaults(func=cmd_plan)
 
 

@@ -63,7 +63,8 @@ class PlanSettings:
 
     Attributes:
         samples: ``N``, path intervals (layers ``0 .. N``).
-        candidates: nodes kept per layer.
+        candidates: nodes kept per layer; None: 8 per degree of redundancy ``n - m``, at most 24
+            (the self-motion manifold has ``n - m`` dimensions), :meth:`kept`.
         lock_every: a lock instant every this many layers.
         attractor_every: a layer of attractors every this many layers.
         attractor_draws: inverse-kinematics draws per attractor layer.
@@ -72,7 +73,7 @@ class PlanSettings:
     """
 
     samples: int = 48
-    candidates: int = 24
+    candidates: int | None = None
     lock_every: int = 2
     attractor_every: int = 6
     attractor_draws: int = 24
@@ -83,8 +84,15 @@ class PlanSettings:
         for name, low in (("samples", 1), ("candidates", 1), ("lock_every", 1), ("attractor_every", 1),
                           ("attractor_draws", 0), ("attractors", 0)):
             v = getattr(self, name)
+            if name == "candidates" and v is None:
+                continue
             if not isinstance(v, int) or v < low:
                 raise InputError(f"must be an integer >= {low}, got {v!r}", field=name)
+
+
+    def kept(self, redundancy: int) -> int:
+        """The nodes kept per layer for an arm with ``redundancy = n - m``."""
+        return self.candidates if self.candidates is not None else min(24, 8 * max(1, redundancy))
 
 
 PLAN_SEARCH = PlanSettings()
@@ -293,7 +301,7 @@ def _grow(problem: ReachProblem, ik: ReducedArmIK, prev: _Layer, k: int, setting
     Q = np.array(cands)
     lane_arr = np.asarray(lanes, dtype=np.int64)
     par = np.asarray(parents, dtype=np.int64)
-    sel = _select(Q, lane_arr, prev.value[par], settings.candidates)
+    sel = _select(Q, lane_arr, prev.value[par], settings.kept(problem.n - problem.kinematics.m))
     Q, lane_arr = Q[sel], lane_arr[sel]
     n = problem.n
     surv = np.array([_score(problem, ik, q, k + 1) for q in Q]) if lock else np.zeros((Q.shape[0], n), dtype=bool)

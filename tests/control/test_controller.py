@@ -335,7 +335,7 @@ def _targeted_measure(name: str, J: FloatArray, protect: FloatArray, weights: Fl
     raise AssertionError(name)
 
 
-@pytest.mark.parametrize("strategy", [s for s in STRATEGIES if s not in ("min-norm", "ft-limits")])
+@pytest.mark.parametrize("strategy", [s for s in STRATEGIES if s not in ("min-norm", "ft-limits", "ft-plan")])
 @pytest.mark.parametrize("model,task", [("planar4r.xml", "planar-xy"), ("kuka_iiwa14.xml", "position")])
 def test_strategy_step_climbs_its_measure(strategy: str, model: str, task: str) -> None:
     kin = kinematics(model, task)

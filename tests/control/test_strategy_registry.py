@@ -28,7 +28,7 @@ from conftest import MODELS
 
 
 def test_registry_knows_every_strategy_class_and_name() -> None:
-    assert len(STRATEGIES) == 10 and len(set(STRATEGIES)) == 10
+    assert len(STRATEGIES) == 11 and len(set(STRATEGIES)) == 11
     for name in STRATEGIES:
         info = get_strategy(name)
         assert info.summary

@@ -92,3 +92,26 @@ def test_simulation_binds_a_cached_plan_and_follows_it(tmp_path) -> None:  # typ
     planned = np.array([sim.plan.at(float(t))[0] for t in rec.t[:n]])
     assert float(np.abs(rec.q[:n] - planned).max()) < 0.02  # rad: the arm follows the plan in its null space
     assert float(rec.pos_err[:n].max()) < sc.path.tolerance
+
+
+def test_plan_command_writes_plan_json(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    import json
+
+    from ftcontrol import cli
+
+    path = write_planar3r_scenario(tmp_path, duration=1.0)
+    out = tmp_path / "plan"
+    assert cli.main(["plan", str(path), "--out", str(out), "--samples", "8", "--candidates", "4"]) == 0
+    doc = json.loads((out / "plan.json").read_text())
+    assert doc["joints"] == ["j1", "j2", "j3"] and len(doc["q"]) == len(doc["times"]) == 9
+    assert 0 <= doc["nominal_score"] <= doc["score"] <= doc["locks"] == 3 * len(doc["lock_instants"])
+    assert doc["planning_time"] > 0 and (out / ".ftcontrol-output").is_file()
+    assert "single locks" in capsys.readouterr().out
+    # a folder holding results is refused without --force (one line, nothing changed), replaced with it
+    before = (out / "plan.json").read_bytes()
+    assert cli.main(["plan", str(path), "--out", str(out), "--samples", "8"]) == 2
+    assert "--out" in capsys.readouterr().err and (out / "plan.json").read_bytes() == before
+    assert cli.main(["plan", str(path), "--out", str(out), "--samples", "8", "--candidates", "4", "--force"]) == 0
+    assert cli.main(["plan", str(path), "--out", str(tmp_path / "bad"), "--samples", "0"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "samples" in err[0] and not (tmp_path / "bad").exists()

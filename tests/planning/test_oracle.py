@@ -103,3 +103,28 @@ def test_oracle_rejects_bad_input(planar: tuple) -> None:
         lock_survives(pr, [0.0, 1.5, -1.0], 0, pr.samples)
     with pytest.raises(DimensionError):
         survival_map(pr, np.zeros((3, 3)))
+
+
+def test_oracle_verdicts_match_dense_simulation_of_the_locked_planar3r() -> None:
+    """3 joints x 3 failure times on a 2 s line: the arm runs under min-norm, the joint locks
+    in MuJoCo at the sample time, and ``task_recovered`` (the simulated reduced arm followed
+    the rest of the path within 5 mm) is the oracle's verdict from the configuration the
+    arm had there (read off the run without the failure: the runs agree until the lock)."""
+    from ftcontrol.experiments.runner import run_scenario
+
+    sc = load_scenario(SCENARIOS / "campaign_planar3r.toml").with_overrides(
+        initial={"mode": "q", "q": [0.0, 1.5, -1.0]}, path={"type": "line", "duration": 2.0, "offset": [-1.2, 0.6, 0.0]})
+    sim = build_simulation(sc, strategy="min-norm")
+    rec = sim.run()
+    n = rec.size
+    pr = build_reach_problem(sim.kinematics, sim.path, samples=16, speed=sim.controller.velocity_limits)
+    outcomes = []
+    for k in (2, 6, 10):
+        q = np.array([np.interp(pr.times[k], rec.t[:n], rec.q[:n, j]) for j in range(3)])
+        for j in range(3):
+            verdict = lock_survives(pr, q, j, k).survives
+            failed = sc.with_overrides(failures=[{"joint": f"j{j + 1}", "time": float(pr.times[k])}])
+            recovered = run_scenario(failed, strategy="min-norm", out_dir=None, log=False).summary["task_recovered"]
+            outcomes.append((j, k, verdict, recovered))
+    assert {o[3] for o in outcomes} == {True, False}  # both kinds of cells on the grid
+    assert all(v == r for _, _, v, r in outcomes), outcomes

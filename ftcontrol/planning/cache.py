@@ -22,7 +22,7 @@ from numpy.typing import NDArray
 from ftcontrol.core.kinematics import ArmKinematics
 from ftcontrol.memo import LRUCache, file_stamp
 from ftcontrol.planning.oracle import build_reach_problem
-from ftcontrol.planning.planner import PLAN_SEARCH, FTPlan, PlanSettings, plan_motion
+from ftcontrol.planning.planner import PLAN_SEARCH, FTPlan, PlanSettings, Progress, plan_motion
 from ftcontrol.sim.clearance import Clearance
 from ftcontrol.sim.obstacles import obstacle_limit
 from ftcontrol.sim.scenario import Scenario
@@ -37,13 +37,15 @@ _CACHE: LRUCache[tuple[Any, ...], FTPlan] = LRUCache(CACHE_SIZE)
 
 
 def plan_for(kin: ArmKinematics, path: TargetPath, q0: NDArray[np.float64], speed: NDArray[np.float64],
-             settings: PlanSettings = PLAN_SEARCH, *, clearance: Clearance | None = None) -> FTPlan:
-    """The plan of ``path`` from ``q0`` under the joint speed limits ``speed`` (rad/s), no cache;
-    ``clearance``: the obstacles' query (every planned and continued configuration keeps its margin)."""
+             settings: PlanSettings = PLAN_SEARCH, *, progress: Progress | None = None,
+             clearance: Clearance | None = None) -> FTPlan:
+    """The plan of ``path`` from ``q0`` under the joint speed limits ``speed`` (rad/s), no cache
+    (``progress``: see :func:`~ftcontrol.planning.planner.plan_motion`; ``clearance``: the
+    obstacles' query, every planned and continued configuration keeps its margin)."""
     margin = 0.0 if clearance is None else clearance.margin
     problem = build_reach_problem(kin, path, samples=settings.samples, speed=speed, clearance=clearance,
                                   clearance_margin=margin)
-    return plan_motion(problem, q0, settings)
+    return plan_motion(problem, q0, settings, progress=progress)
 
 
 def cached_plan(sc: Scenario, kin: ArmKinematics, path: TargetPath, q0: NDArray[np.float64],

@@ -22,8 +22,9 @@ path (``f(q) = x_k`` for ``q in V_k``) and picks one per layer:
 2. **Scoring.** At every ``lock_every``-th layer (the *lock instants*) each node ``q`` is scored
    by the oracle: ``s(q) = #{i : lock_survives(problem, q, i, k).survives}``, the joints whose
    lock there leaves the rest of the path reachable (other layers score 0).
-3. **Links.** Node ``a in V_k`` links to ``b in V_{k+1}`` when ``|b_i - a_i| <= speed_i dt_k``
-   for every joint (the speed limits allow the move; no slack: the controller must track it).
+3. **Links.** Node ``a in V_k`` links to ``b in V_{k+1}`` when ``|b_i - a_i| <= min(max_jump,
+   speed_i dt_k)`` for every joint (the speed limits allow the move; no slack: the controller
+   must track it; :meth:`~ftcontrol.planning.oracle.ReachProblem.link_bound`).
 4. **Dynamic programming over the layers.** ``value(b) = s(b) + max_{a -> b} value(a)``, ties
    broken by the smaller accumulated squared motion ``sum ||b - a||^2``; the plan is the
    back-tracked path of the best last node. It is optimal over the sampled graph (not over
@@ -62,7 +63,8 @@ class PlanSettings:
 
     Attributes:
         samples: ``N``, path intervals (layers ``0 .. N``).
-        candidates: nodes kept per layer.
+        candidates: nodes kept per layer; None: 8 per degree of redundancy ``n - m``, at most 24
+            (the self-motion manifold has ``n - m`` dimensions), :meth:`kept`.
         lock_every: a lock instant every this many layers.
         attractor_every: a layer of attractors every this many layers.
         attractor_draws: inverse-kinematics draws per attractor layer.
@@ -71,7 +73,7 @@ class PlanSettings:
     """
 
     samples: int = 48
-    candidates: int = 24
+    candidates: int | None = None
     lock_every: int = 2
     attractor_every: int = 6
     attractor_draws: int = 24
@@ -82,8 +84,15 @@ class PlanSettings:
         for name, low in (("samples", 1), ("candidates", 1), ("lock_every", 1), ("attractor_every", 1),
                           ("attractor_draws", 0), ("attractors", 0)):
             v = getattr(self, name)
+            if name == "candidates" and v is None:
+                continue
             if not isinstance(v, int) or v < low:
                 raise InputError(f"must be an integer >= {low}, got {v!r}", field=name)
+
+
+    def kept(self, redundancy: int) -> int:
+        """The nodes kept per layer for an arm with ``redundancy = n - m``."""
+        return self.candidates if self.candidates is not None else min(24, 8 * max(1, redundancy))
 
 
 PLAN_SEARCH = PlanSettings()
@@ -221,7 +230,7 @@ def _children(ik: ReducedArmIK, problem: ReachProblem, q: FloatArray, k: int,
     """``(lane, configuration)`` on sample ``k + 1`` reached from ``q`` (on sample ``k``)
     within the speed limits: the minimum-norm continuation first, then one per direction."""
     every = np.ones(problem.n, dtype=bool)
-    bound = problem.step_bound(k) / problem.speed_slack
+    bound = problem.link_bound(k)
     out = []
     for lane, d in _directions(ik, problem, q, k, attractors, bound):
         sol, _ = ik.solve(q, every, k + 1, nullspace=d)
@@ -292,12 +301,12 @@ def _grow(problem: ReachProblem, ik: ReducedArmIK, prev: _Layer, k: int, setting
     Q = np.array(cands)
     lane_arr = np.asarray(lanes, dtype=np.int64)
     par = np.asarray(parents, dtype=np.int64)
-    sel = _select(Q, lane_arr, prev.value[par], settings.candidates)
+    sel = _select(Q, lane_arr, prev.value[par], settings.kept(problem.n - problem.kinematics.m))
     Q, lane_arr = Q[sel], lane_arr[sel]
     n = problem.n
     surv = np.array([_score(problem, ik, q, k + 1) for q in Q]) if lock else np.zeros((Q.shape[0], n), dtype=bool)
     score = surv.sum(axis=1).astype(np.int64)
-    value, motion, back = _link(prev, Q, problem.step_bound(k) / problem.speed_slack)
+    value, motion, back = _link(prev, Q, problem.link_bound(k))
     return _Layer(Q, lane_arr, value + score, motion, back, score, surv)
 
 

@@ -149,3 +149,29 @@ def test_a_start_inside_an_obstacle_is_refused(tmp_path: Path) -> None:
     p = _scenario(tmp_path, '\n[[obstacles]]\ntype = "sphere"\nposition = [1.0, 0.0, 0.0]\nradius = 0.2\n')
     with pytest.raises(ScenarioError, match=r"\[\[obstacles\]\].*overlaps an obstacle"):
         run_scenario(load_scenario(p), log=False)
+
+
+def test_the_iiwa_keeps_the_margin_around_a_ball_in_its_way() -> None:
+    """The iiwa position task (four degrees of redundancy): a 5 cm ball 10 cm beyond the
+    farthest point link 6 reaches in the free run (which then passes 3 cm inside it) is
+    kept 2 cm away at every control step, and the task is done."""
+    from conftest import SCENARIOS
+
+    sc = load_scenario(SCENARIOS / "campaign_iiwa.toml").with_overrides(failures=[])
+    free = run_scenario(sc, log=False)
+    sim, q = free.simulation, free.record.q
+    d = mujoco.MjData(sim.model)
+    pts = []
+    for k in range(0, len(q), 20):
+        d.qpos[sim.kinematics.qpos_ids] = q[k]
+        mujoco.mj_kinematics(sim.model, d)
+        pts.append(d.xpos[sim.model.body("link6").id].copy())
+    P = np.array(pts)
+    far = int(np.argmax(np.linalg.norm(P - P[0], axis=1)))
+    centre = P[far] + 0.10 * (P[far] - P[0]) / np.linalg.norm(P[far] - P[0])
+    kept_sc = sc.with_overrides(obstacles=[{"type": "sphere", "position": centre.tolist(), "radius": 0.05}])
+    query = Clearance.for_scenario(kept_sc)
+    assert query.many(q).min() < 0.0
+    kept = run_scenario(kept_sc, log=False)
+    assert query.many(kept.record.q).min() >= 0.02 - 1e-6
+    assert kept.summary["task_completed"] is True

@@ -243,7 +243,7 @@ class ReducedArmIK:
             err = float(np.linalg.norm(e))
             if err <= pr.tol and (it > 0 or nullspace is None):
                 return qq, err
-            if it >= 4 and err > 0.5 * prev:  # stalled (Newton converges fast): out of reach or pressed on a limit
+            if it >= 10 and err > 0.7 * prev:  # stalled: out of reach or pressed on a limit
                 return None, err
             prev = err
             Jf = J[:, free]

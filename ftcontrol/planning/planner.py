@@ -111,7 +111,7 @@ class FTPlan:
         nominal_q: ``(N + 1, n)`` the minimum-norm nominal (the continuation of ``q_0``).
         nominal_survives: ``(n, K)`` the same verdicts for the nominal.
         planning_time: wall-clock seconds the plan took.
-        settings: the search settings.
+        settings: the search settings (``candidates`` resolved for the arm).
         nodes: configurations sampled over every layer.
     """
 
@@ -376,4 +376,5 @@ def _result(problem: ReachProblem, layers: list[_Layer], locks: NDArray[np.int64
     nominal_q = np.array([layer.q[0] for layer in layers])
     nominal_surv = np.array([layer.survives[0] for layer in layers])[locks].T
     nodes = int(sum(layer.q.shape[0] for layer in layers))
-    return FTPlan(problem.times.copy(), q, locks, plan_surv, nominal_q, nominal_surv, elapsed, settings, nodes)
+    resolved = dataclasses.replace(settings, candidates=settings.kept(problem.n - problem.kinematics.m))
+    return FTPlan(problem.times.copy(), q, locks, plan_surv, nominal_q, nominal_surv, elapsed, resolved, nodes)

@@ -59,6 +59,13 @@ FIG3_PNG = _name("fig3_min_reduced_manipulability.png")
 FIG4_PNG = _name("fig4_min_relative_manipulability.png")
 PLANAR_GRID_CSV = _name("planar3r_grid.csv")
 
+# ftcontrol plan
+PLAN_JSON = _name("plan.json")
+
+# ftcontrol risk
+RISK_JSON = _name("risk.json")
+RISK_PNG = _name("risk_map.png")
+
 HEATMAP_PATTERN = re.compile(r"heatmap_[A-Za-z0-9._+=@-]+\.png")
 """A campaign's heat maps, one per arm (:func:`heatmap_name`)."""
 

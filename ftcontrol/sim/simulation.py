@@ -66,6 +66,10 @@ from ftcontrol.sim.physics import (
 )
 from ftcontrol.sim.ft_cache import cached_certificate
 from ftcontrol.sim.ft_limits import FTCertificate
+from ftcontrol.sim.clearance import Clearance
+from ftcontrol.control.strategies.ftplan import PlannedNominal
+from ftcontrol.planning.cache import cached_plan
+from ftcontrol.planning.planner import FTPlan
 from ftcontrol.sim.path_cache import PathMemo, memo_path
 from ftcontrol.sim.run_state import RunCheckpoint, RunState, restore_checkpoint, take_checkpoint
 from ftcontrol.sim.scenario import Scenario
@@ -118,6 +122,9 @@ class Simulation:
     brake_ids: NDArray[np.int64]
     certificate: FTCertificate | None = None
     path_memo: PathMemo | None = None
+    plan: FTPlan | None = None
+    """With ``ft-plan``, the nominal motion planned before the path starts
+    (:func:`ftcontrol.planning.planner.plan_motion`)."""
     record: RunTrace = field(init=False)
     complete: bool = field(default=False, init=False)
     divergence: Divergence | None = field(default=None, init=False)
@@ -427,6 +434,8 @@ def _limits(sc: Scenario, ctx: LimitContext, extra: Sequence[Limit | Mapping[str
     """The scenario's ``[[limits]]`` and the ``extra`` ones (declarations or limits), built."""
     out: list[Limit] = []
     decls = [(f"[[limits]] #{i + 1}", d.declaration()) for i, d in enumerate(sc.limits)]
+    if sc.obstacles and not any(d.type == "obstacles" for d in sc.limits):  # the obstacles are always kept clear
+        decls.append(("[[obstacles]]", {"type": "obstacles"}))
     decls += [(f"limits[{i}]", d) for i, d in enumerate(extra)]  # type: ignore[misc]
     for where, d in decls:
         if not isinstance(d, Mapping):
@@ -478,11 +487,26 @@ def build_simulation(sc: Scenario, *, strategy: str | None = None, limits: Seque
             certified.append(cached_certificate(sc, kin, memo.path, q0))
         return np.asarray(certified[0].ranges, dtype=np.float64)
 
+    _check_clear(sc, kin, q0)
     ctx = LimitContext(kin, vlim, config.limit_gain, certified_ranges)
     ctrl_limits = [make(ctx) for make in setup.limits] + _limits(sc, ctx, limits)
     ctrl = FaultTolerantController(kin, config, vlim, limits=ctrl_limits, objectives=[setup.objective])
     cert = certified[0] if certified else None
-    return Simulation(sc, model, d, kin, ctrl, memo.path, failures, q0, substeps, actuation, brake_ids, cert, memo)
+    plan = None
+    if isinstance(setup.objective, PlannedNominal):
+        plan = cached_plan(sc, kin, memo.path, q0, ctrl.velocity_limits)
+        setup.objective.bind(plan.at)
+    return Simulation(sc, model, d, kin, ctrl, memo.path, failures, q0, substeps, actuation, brake_ids, cert, memo, plan)
+
+
+def _check_clear(sc: Scenario, kin: ArmKinematics, q0: FloatArray) -> None:
+    """Refuse a start configuration that overlaps an obstacle (the run would start in collision)."""
+    if not sc.obstacles:
+        return
+    d = Clearance(kin)(q0)
+    if d < 0:
+        raise ScenarioError(f"the start configuration {np.round(q0, 3).tolist()} overlaps an obstacle "
+                            f"(clearance {d:.3f} m); move the obstacle or the start", source=sc.source, field="[[obstacles]]")
 
 
 def _check_reachable(sc: Scenario, kin: ArmKinematics, d: mujoco.MjData, path: TargetPath | PathMemo) -> None:

@@ -38,7 +38,7 @@ from numpy.typing import NDArray
 from ftcontrol.errors import InputError
 from ftcontrol.experiments.runner import RunResult, run_scenario
 from ftcontrol.io.atomic import atomic_path, atomic_write_json
-from ftcontrol.io.filenames import RISK_JSON, RISK_PNG
+from ftcontrol.io.filenames import PARTIAL_RRD, RISK_JSON, RISK_PNG, RUN_RRD, SUMMARY_JSON
 from ftcontrol.sim.scenario import Scenario
 
 __all__ = [
@@ -308,7 +308,7 @@ def write_risk(risk: RiskMap, nominal: Nominal, folder: Path, *, log: bool = Tru
     folder = Path(folder)
     png = plot_risk_map(risk, folder / RISK_PNG)
     out = [atomic_write_json(folder / RISK_JSON, risk.to_json()), png,
-           atomic_write_json(folder / "summary.json", nominal.result.summary)]
+           atomic_write_json(folder / SUMMARY_JSON, nominal.result.summary)]
     if log:
         out.append(_write_recording(risk, nominal, folder, png.read_bytes()))
     return out
@@ -322,7 +322,7 @@ def _write_recording(risk: RiskMap, nominal: Nominal, folder: Path, png: bytes) 
     meta = RecordingMeta(model=sim.model, model_path=nominal.scenario.model_path, kinematics=sim.kinematics,
                          recording_name=f"{risk.scenario} [{risk.strategy}] risk map",
                          target_path_points=sim.path.positions(400))
-    partial, final = folder / "run.partial.rrd", folder / "run.rrd"
+    partial, final = folder / PARTIAL_RRD, folder / RUN_RRD
     sink = open_recording(meta, partial)
     sink.append(rec, 0, rec.size, rec.failures, flush=False)
     log_risk_map(sink, risk.joint_names, risk.times, risk.survives, risk.duration, png=png)

@@ -30,6 +30,7 @@ if TYPE_CHECKING:
     import numpy as np
 
     from ftcontrol.io.analysis import analyze_report, print_summary
+    from ftcontrol.sim.scenario import Scenario
 
 __all__ = ["main", "build_parser", "analyze_report", "print_summary"]
 
@@ -153,6 +154,20 @@ def cmd_analyze(args: argparse.Namespace) -> int:
 
 
 # ---------------------------------------------------------------------- run
+def _add_limit_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--limit", action="append", metavar="SPEC",
+                        help="add a [[limits]] entry (repeatable): key=value pairs separated by ',', list items by ';', "
+                        "e.g. 'type=joint-velocity,joints=j1;j3,max=0.05' (rad/s); types: joint-velocity, joint-box, "
+                        "artificial, floor, or one registered with ftcontrol.register_limit")
+
+
+def _with_limits(sc: Scenario, texts: list[str] | None) -> Scenario:
+    """The scenario with the ``--limit`` entries added (:mod:`ftcontrol.sim.limit_option`)."""
+    from ftcontrol.sim.limit_option import with_limit_options
+
+    return with_limit_options(sc, texts)
+
+
 def _resolve_scenario_path(arg: str | None) -> Path:
     """A scenario path, or a shipped scenario's name (``planar3r_hold``); None: the default scenario."""
     from ftcontrol.resources import resolve_scenario
@@ -167,7 +182,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     from ftcontrol.io.analysis import print_summary
     from ftcontrol.sim.scenario import load_scenario
 
-    sc = load_scenario(_resolve_scenario_path(args.scenario))
+    sc = _with_limits(load_scenario(_resolve_scenario_path(args.scenario)), args.limit)
     if args.strategy is not None:
         get_strategy(args.strategy, field="--strategy")
     with out_maker(args.out, args.force, sc.display_name) as make:
@@ -235,7 +250,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     from ftcontrol.experiments.outputs import interrupted, out_maker
     from ftcontrol.sim.scenario import load_scenario
 
-    sc = load_scenario(_resolve_scenario_path(args.scenario))
+    sc = _with_limits(load_scenario(_resolve_scenario_path(args.scenario)), args.limit)
     strategies = parse_strategies(args.strategies)
     _check_workers(args.workers)
     with out_maker(args.out, args.force, f"compare-{sc.display_name}") as make:
@@ -251,14 +266,17 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     """``ftcontrol campaign``; 128 + signal after Ctrl-C / SIGTERM / SIGHUP (the finished cells are kept)."""
     from ftcontrol.experiments.campaign import resolve_campaign, run_campaign
     from ftcontrol.experiments.outputs import interrupted, prepare_campaign_out
+    from ftcontrol.sim.limit_option import check_limit_options
+    from ftcontrol.sim.scenario import load_scenario
 
     _check_workers(args.workers)
     path = str(_resolve_scenario_path(args.scenario))
+    limits = check_limit_options(load_scenario(path), args.limit) if args.limit else []
     out, finish = prepare_campaign_out(args.out, args.resume, args.force, path, args.backend)
     plan = resolve_campaign(
         path, strategies=args.strategies, joints=args.joints, times=args.times, failures=args.failures,
         seed=args.seed, seeds=args.seeds, out_dir=out, tasks=args.tasks, starts=args.starts,
-        modes=args.modes, detection_delay=args.detection_delay, compare=args.compare,
+        modes=args.modes, detection_delay=args.detection_delay, compare=args.compare, limits=limits,
     )
     plan.out_dir, lock = finish()  # locked until the campaign ends
     try:
@@ -316,6 +334,7 @@ def _add_run(sub: Any) -> None:
     r.add_argument("--spawn", action="store_true", help="open the Rerun viewer and stream the run to it live")
     r.add_argument("--connect", metavar="URL", help="stream the run live to a running viewer (rerun+http://host:port/proxy)")
     r.add_argument("--json", action="store_true", help="print the summary as JSON")
+    _add_limit_option(r)
     r.set_defaults(func=cmd_run)
 
 
@@ -327,6 +346,7 @@ def _add_compare(sub: Any) -> None:
     c.add_argument("--force", action="store_true", help="replace the results already in --out")
     c.add_argument("--no-log", action="store_true", help="do not write Rerun recordings")
     c.add_argument("--workers", type=int, default=1, help="parallel worker processes (default 1)")
+    _add_limit_option(c)
     c.set_defaults(func=cmd_compare)
 
 
@@ -366,6 +386,7 @@ def _add_campaign(sub: Any) -> None:
                    help="the pre-specified comparisons, arm:reference pairs (e.g. relative-maximin@global:relative-maximin); "
                         "default: every strategy against min-norm (other starts/modes against the first)")
     g.add_argument("--resume", action="store_true", help="redo only the cells missing from --out")
+    _add_limit_option(g)
     g.set_defaults(func=cmd_campaign)
 
 

@@ -204,13 +204,21 @@ class LimitSection(BaseModel):
     )
     joints: list[str] | None = Field(default=None, description="joint names the limit applies to (default: every arm joint)")
     max: float | list[float] | None = Field(
-        default=None, gt=0, description="rad/s: the speed cap, one value or one per joint listed (joint-velocity: required)"
+        default=None, description="rad/s: the speed cap, one value or one per joint listed (joint-velocity: required)"
     )
     lower: float | list[float] | None = Field(default=None, description="rad: lower position bounds, one per joint listed")
     upper: float | list[float] | None = Field(default=None, description="rad: upper position bounds, one per joint listed")
     margin: float | None = Field(default=None, ge=0, le=10, description="m: the floor limit's minimum distance")
 
     _fin = field_validator("max", "lower", "upper", "margin")(_finite)
+
+    @field_validator("max", mode="before")
+    @classmethod
+    def _speeds(cls, v: Any) -> Any:  # one message for a bad type or sign (a list with Field(gt=0) was a TypeError)
+        vals = v if isinstance(v, list) else [v]
+        if v is not None and not (vals and all(isinstance(x, (int, float)) and not isinstance(x, bool) and x > 0 for x in vals)):
+            raise ValueError(f"must be a speed > 0 (rad/s) or a list of them, got {v!r}")
+        return v
 
     @field_validator("type")
     @classmethod

@@ -97,10 +97,12 @@ class CellSetup(NamedTuple):
     task_params: str
 
 
-def _build_setup(scenario_path: str, task: int, tasks: int, task_seed: int, start: str) -> CellSetup:
+def _build_setup(scenario_path: str, task: int, tasks: int, task_seed: int, start: str, limits: str) -> CellSetup:
     from ftcontrol.experiments.campaign.tasks import apply_variant
 
     sc = _load_cached(scenario_path)
+    if limits:  # the campaign's --limit entries, after the file's own
+        sc = sc.with_overrides(limits=[*(d.declaration() for d in sc.limits), *json.loads(limits)])
     params = ""
     if task >= 0:
         v = _variants_cached(scenario_path, tasks, task_seed)[task]
@@ -115,14 +117,14 @@ def _build_setup(scenario_path: str, task: int, tasks: int, task_seed: int, star
     return CellSetup(sc, params)
 
 
-_SETUPS: LRUCache[tuple[str, int, int, int, str], CellSetup] = LRUCache(SETUP_CACHE_SIZE)
+_SETUPS: LRUCache[tuple[str, int, int, int, str, str], CellSetup] = LRUCache(SETUP_CACHE_SIZE)
 
 
 def cell_setup(scenario_path: str, cell: Cell) -> CellSetup:
     """The set-up of ``cell`` (its scenario without failures), built once per process for
-    each ``(scenario file, task variant of tasks drawn from task_seed, start)``."""
+    each ``(scenario file, task variant of tasks drawn from task_seed, start, added limits)``."""
     key = (scenario_path, cell.task, cell.tasks if cell.task >= 0 else 0, cell.task_seed if cell.task >= 0 else 0,
-           cell.start)
+           cell.start, cell.limits)
     return _SETUPS.get_or_make(key, lambda: _build_setup(*key))
 
 
@@ -141,7 +143,7 @@ def cell_scenario(scenario_path: str, cell: Cell) -> tuple[Scenario, dict[str, A
 def prefix_key(cell: Cell) -> tuple[Any, ...]:
     """The cell's group: cells with the same key differ only in their failures (joints,
     time, mode, detection delay), so they follow the same trajectory until the first one."""
-    return (cell.task, cell.tasks, cell.task_seed, cell.start, cell.seed, cell.strategy)
+    return (cell.task, cell.tasks, cell.task_seed, cell.start, cell.seed, cell.strategy, cell.limits)
 
 
 def sharing_order(cells: Iterable[Cell]) -> list[Cell]:

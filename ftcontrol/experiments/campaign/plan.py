@@ -7,9 +7,10 @@ from __future__ import annotations
 
 import hashlib
 import itertools
+import json
 import math
-from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, TypedDict
 
@@ -50,6 +51,8 @@ class Cell:
         mode: failure mode of every failed joint, ``locked`` or ``free`` (see :data:`MODES`).
         detection_delay: seconds from the failure to the controller learning of it (for a
             free failure: how long the joint swings before its brake engages).
+        limits: the limits added to the scenario's ``[[limits]]`` (the command line's
+            ``--limit``), as a JSON list of declarations; empty for none. Not in the id.
     """
 
     cell_id: str
@@ -63,6 +66,7 @@ class Cell:
     task_seed: int = 0
     mode: str = "locked"
     detection_delay: float = 0.0
+    limits: str = ""
 
     @staticmethod
     def make(strategy: str, joints: Sequence[str], time_s: float | None, seed: int, *, task: int = -1,
@@ -360,6 +364,7 @@ def resolve_campaign(
     modes: str | Sequence[str] = "locked",
     detection_delay: float | None = None,
     compare: str | None = None,
+    limits: Sequence[Mapping[str, Any]] = (),
 ) -> CampaignPlan:
     """Validate every input and build the plan; writes nothing.
 
@@ -367,7 +372,9 @@ def resolve_campaign(
     report, e.g. ``relative-maximin@global:relative-maximin``), recorded in ``campaign.json``
     as ``arguments.comparisons``; default: the design's family (each strategy against
     min-norm; :func:`~ftcontrol.experiments.campaign.family.design_family`). A bad
-    ``compare`` raises :class:`~ftcontrol.errors.InputError` too.
+    ``compare`` raises :class:`~ftcontrol.errors.InputError` too. ``limits``: declarations
+    added to the scenario's ``[[limits]]`` in every cell (``ftcontrol campaign --limit``,
+    :mod:`ftcontrol.sim.limit_option`), recorded as ``arguments.limits``.
 
     Raises:
         InputError: unknown strategy/joint (valid names listed), an empty grid,
@@ -381,6 +388,9 @@ def resolve_campaign(
     p = Path(scenario_path)
     sc = load_scenario(p)
     digest = hashlib.sha256(p.read_bytes()).hexdigest()
+    extra = [dict(d) for d in limits]
+    if extra:
+        sc = sc.with_overrides(limits=[*(d.declaration() for d in sc.limits), *extra])
     base = sc.with_overrides(failures=[])
     strat_list = parse_strategies(strategies if isinstance(strategies, str) or strategies is None else ",".join(strategies))
     kin = build_simulation(base).kinematics  # validates the scenario itself
@@ -409,5 +419,9 @@ def resolve_campaign(
         from ftcontrol.experiments.campaign.family import design_arms, parse_comparisons
 
         arguments["comparisons"] = parse_comparisons(compare, design_arms(strat_ok, start_list, mode_list))
+    if extra:  # a campaign without added limits keeps its manifest and cells
+        arguments["limits"] = extra
+        text = json.dumps(extra, sort_keys=True, separators=(",", ":"))
+        cells = [replace(c, limits=text) for c in cells]
     out = Path(out_dir) if out_dir is not None else Path("runs") / f"campaign-{sc.display_name}"
     return CampaignPlan(p.resolve(), digest, sc, arguments, cells, names, out)

@@ -151,6 +151,26 @@ def _f64(a: Any) -> FloatArray:
     return np.asarray(a, dtype=np.float64)
 
 
+@dataclass(frozen=True)
+class _PoseSource:
+    """Which coordinates a recording replays the bodies' poses from, for the whole recording:
+    every coordinate of the physics where the trace has them (``whole``; the viewer never
+    shows a pose the physics did not have: a held base, a passive finger), else the arm's
+    joints with the rest at ``qpos0``; ``moving``: the bodies those coordinates move."""
+
+    whole: bool
+    replay: PoseReplay
+    moving: NDArray[np.intp]
+
+    @classmethod
+    def of(cls, model: mujoco.MjModel, kin: ArmKinematics, trace: RunTrace, stop: int) -> _PoseSource:
+        """The source for ``trace``, first appended up to row ``stop`` (a trace's columns are
+        allocated once, :meth:`RunTrace.allocate`: the same choice for every later append)."""
+        if trace.qpos.shape[1:] == (model.nq,) and trace.qpos.shape[0] >= stop:
+            return cls(True, PoseReplay(model, np.arange(model.nq)), np.flatnonzero(jointed_bodies(model)))
+        return cls(False, PoseReplay(model, kin.qpos_ids), np.flatnonzero(moving_bodies(model, kin)))
+
+
 class RunRecording:
     """One run's recording stream (see :func:`open_recording`); :attr:`sent` rows appended so far."""
 
@@ -160,13 +180,9 @@ class RunRecording:
         self.names = tuple(kin.joint_names)
         reach = float(kin.reach)
         self._marker, self._failure_radius = max(0.01, 0.012 * reach), max(0.08, 0.035 * reach)
-        self._moving = np.flatnonzero(moving_bodies(model, kin))  # replaying the arm's joints alone
-        self._moving_all = np.flatnonzero(jointed_bodies(model))  # replaying the physics' whole qpos
-        self._replay_all = PoseReplay(model, np.arange(model.nq))
-        self._moving_used = self._moving
         self._arm_ids = arm_body_ids(model, kin)
         self._bodies = body_entities(model)
-        self._replay = PoseReplay(model, kin.qpos_ids)
+        self._pose: _PoseSource | None = None  # chosen at the first append (the trace's columns)
         self._styled: set[str] = set()
         self._events: set[tuple[str, str]] = set()
         self._failures: dict[str, tuple[float, float]] = {}
@@ -224,19 +240,18 @@ class RunRecording:
             return
         t = _f64(trace.t)
         tc = t[start:stop]
-        # every coordinate of the physics where the trace has them (the viewer never shows a pose the
-        # physics did not have: a held base, a passive finger); else the arm's joints, the rest at qpos0
-        whole = trace.qpos.shape[1:] == (self.meta.model.nq,) and trace.qpos.shape[0] >= stop
-        coords, replayer = (trace.qpos, self._replay_all) if whole else (trace.q, self._replay)
-        self._moving_used = self._moving_all if whole else self._moving
-        replay = replay_kinematics(self.meta.model, self.meta.kinematics, _f64(coords[start:stop]), replayer)
+        if self._pose is None:
+            self._pose = _PoseSource.of(self.meta.model, self.meta.kinematics, trace, stop)
+        pose = self._pose
+        coords = trace.qpos if pose.whole else trace.q
+        replay = replay_kinematics(self.meta.model, self.meta.kinematics, _f64(coords[start:stop]), pose.replay)
         if self._last_time is None:
-            self._first_rows(trace, start, stop, replay)
+            self._first_rows(trace, start, stop, replay, pose.moving)
         self._frame_pts.append(framing_points(replay, self._arm_ids, _f64(trace.ee_pos[start:stop]), samples=8))
         self._send_view()
         if self.meta.geometry and replay.rows.size:
             bt = tc[replay.rows]
-            for b in self._moving_used:
+            for b in pose.moving:
                 self._send(self._bodies[b], bt, rr.Transform3D.columns(translation=replay.xpos[:, b],
                                                                       quaternion=replay.xquat_xyzw[:, b]))
         for entity, arr, color, radius in (("world/ee", trace.ee_pos, _EE_COLOR, self._marker),
@@ -253,13 +268,13 @@ class RunRecording:
         if flush:
             self._flush()
 
-    def _first_rows(self, trace: RunTrace, start: int, stop: int, replay: Replay) -> None:
-        """The arm's geometry, the static bodies' poses and the target path (once)."""
+    def _first_rows(self, trace: RunTrace, start: int, stop: int, replay: Replay, moving: NDArray[np.intp]) -> None:
+        """The arm's geometry, the poses of the bodies not in ``moving`` and the target path (once)."""
         model, rec = self.meta.model, self.rec
         if self.meta.geometry:
             log_arm_geometry(rec, model)
             if replay.rows.size:
-                for b in np.setdiff1d(np.arange(model.nbody), self._moving_used):
+                for b in np.setdiff1d(np.arange(model.nbody), moving):
                     rec.log(self._bodies[b], rr.Transform3D(translation=replay.xpos[0, b],
                                                             quaternion=replay.xquat_xyzw[0, b]), static=True)
         given = self.meta.target_path_points

@@ -36,7 +36,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
 
-PLANAR3R = ROOT / "models" / "planar3r.xml"
+from harness import PLANAR3R, planar3r_scenario_text  # noqa: E402  (tests/harness.py)
+
 TIMEOUT = 120
 CATEGORIES = ("scenario mutations", "command lines", "determinism and numerics")
 
@@ -196,27 +197,9 @@ def _judge_folder(out: Path) -> str | None:
 
 
 # ---------------------------------------------------------------------------- scenario mutations
-BASE = """name = "attack"
-seed = 0
-[model]
-path = "{model}"
-site = "ee"
-task = "planar-xy"
-[path]
-type = "line"
-duration = 0.3
-offset = [-0.1, 0.1, 0.0]
-settle = 0.1
-[controller]
-strategy = "relative-maximin"
-rate = 100.0
-[initial]
-mode = "q"
-q = [0.0, 1.5, -1.0]
-[[failures]]
-joint = "j2"
-time = 0.15
-"""
+BASE = planar3r_scenario_text(name="attack", model="{model}", seed=0, duration=0.3, settle=0.1, strategy="relative-maximin",
+                              rate=100.0, failures=[("j2", 0.15)])
+"""The scenario every mutation starts from (``{model}``: the model file's path)."""
 
 _BAD_NUM = ["nan", "inf", "-inf", "-1.0", "0.0", "1e300", "5e-324", '"1"', "true", "[1.0]", "{a = 1}"]
 MUTATIONS: list[tuple[str, str, list[str]]] = [

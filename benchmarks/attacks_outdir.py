@@ -51,7 +51,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-PLANAR3R = ROOT / "models" / "planar3r.xml"
+sys.path.insert(0, str(ROOT / "tests"))
+
+from harness import pool_stop_script, signal_hook_script, write_planar3r_scenario  # noqa: E402  (tests/harness.py)
+
 STATUS = {signal.SIGINT: 130, signal.SIGTERM: 143, signal.SIGHUP: 129}
 SIGS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 CAMPAIGN = ["--strategies", "min-norm", "--times", "1"]
@@ -68,23 +71,7 @@ class Attack:
 
 # ---------------------------------------------------------------------------- helpers
 def scenario(d: Path, name: str = "p3", duration: float = 0.3, offset: str = "[-0.1, 0.1, 0.0]") -> Path:
-    d.mkdir(parents=True, exist_ok=True)
-    p = d / f"{name}.toml"
-    p.write_text(f"""name = "{name}"
-[model]
-path = "{PLANAR3R.as_posix()}"
-site = "ee"
-task = "planar-xy"
-[path]
-type = "line"
-duration = {duration}
-offset = {offset}
-settle = 0.2
-[initial]
-mode = "q"
-q = [0.0, 1.5, -1.0]
-""")
-    return p
+    return write_planar3r_scenario(d, name=name, duration=duration, offset=offset)
 
 
 def snapshot(d: Path) -> dict[str, bytes | str]:
@@ -539,25 +526,6 @@ def together(a: str, b: str, stagger: float) -> Callable[[Path], str | None]:
 
 
 # ---------------------------------------------------------------------------- signals
-_HOOK = """
-import os, signal, sys
-class Kill:
-    def find_spec(self, name, path=None, target=None):
-        if name == {module!r}:
-            sys.meta_path.remove(self)
-            os.kill(os.getpid(), signal.SIG{sig})
-        return None
-sys.meta_path.insert(0, Kill())
-if {script!r}:
-    sys.argv = [{argv0!r}, *sys.argv[1:]]
-    from ftcontrol.cli import main
-    sys.exit(main())
-else:
-    import runpy
-    sys.orig_argv = [sys.executable, "-m", "ftcontrol.cli", *sys.argv[1:]]
-    sys.argv = ["ftcontrol.cli", *sys.argv[1:]]
-    runpy.run_module("ftcontrol.cli", run_name="__main__", alter_sys=True)
-"""
 TRIGGERS = ["ftcontrol.errors", "typing", "ftcontrol.io.signals", "argparse", "numpy", "rich", "scipy", "mujoco",
             "mujoco._enums", "mujoco._functions", "qpsolvers", "mink", "numba", "ftcontrol.control",
             "ftcontrol.sim.simulation", "ftcontrol.experiments.runner", "pydantic", "tomllib"]
@@ -575,28 +543,6 @@ runner.summary_of = summary_of
 sys.argv = ["ftcontrol", *sys.argv[1:]]
 from ftcontrol.cli import main
 sys.exit(main())
-"""
-
-_POOL = """
-import os, signal, time
-from multiprocessing import connection
-from ftcontrol.experiments.workers import start_pool, stop_pool
-PARENT = os.getpid()
-real_send = connection.Connection._send
-def send(self, buf, *args):
-    if os.getpid() != PARENT and len(buf) > 2**20:
-        real_send(self, buf[: int(len(buf) * {frac})], *args)
-        os.kill(os.getpid(), signal.SIGTERM)
-    real_send(self, buf, *args)
-connection.Connection._send = send
-def big(n):
-    return b"x" * n
-if __name__ == "__main__":
-    pool = start_pool({workers}, "fork")
-    futs = [pool.submit(big, {size}) for _ in range({workers})]
-    time.sleep(2.0)
-    stop_pool(pool)
-    print("stopped", flush=True)
 """
 
 
@@ -676,7 +622,7 @@ def signal_attacks(rng: random.Random) -> list[Attack]:
     def at_import(module: str, sig: signal.Signals, script: bool) -> Callable[[Path], str | None]:
         def attack(d: Path) -> str | None:
             sc = scenario(d / "sc", duration=600.0)
-            code = _HOOK.format(module=module, sig=sig.name[3:], argv0=str(d / "bin" / "ftcontrol"), script=script)
+            code = signal_hook_script(module, sig.name[3:], str(d / "bin" / "ftcontrol"), script=script)
             proc = subprocess.Popen([sys.executable, "-c", code, "run", str(sc), "--out", str(d / "o")], cwd=d, env=env(),
                                     text=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
             res = wait(proc, 120)
@@ -821,7 +767,7 @@ def signal_attacks(rng: random.Random) -> list[Attack]:
     def pool(frac: float, workers: int) -> Callable[[Path], str | None]:
         def attack(d: Path) -> str | None:
             script = d / "pool.py"
-            script.write_text(_POOL.format(frac=frac, workers=workers, size=8 * 2**20))
+            script.write_text(pool_stop_script(fraction=frac, workers=workers))
             proc = subprocess.Popen([sys.executable, str(script)], cwd=d, env=env(), text=True, stdout=subprocess.PIPE,
                                     stderr=subprocess.PIPE, start_new_session=True)
             res = wait(proc, 40)

@@ -4,8 +4,11 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+
+import harness
 
 ROOT = Path(__file__).resolve().parents[1]
 """The repository's top folder."""
@@ -14,7 +17,7 @@ SCENARIOS = ROOT / "scenarios"
 PKG = ROOT / "ftcontrol"
 MENAGERIE_IIWA = ROOT.parent / "shared" / "menagerie" / "kuka_iiwa_14" / "scene.xml"
 """The third-party Menagerie iiwa beside the checkout (tests that use it skip when absent)."""
-PLANAR3R = MODELS / "planar3r.xml"
+PLANAR3R = harness.PLANAR3R
 
 
 def write_planar3r_scenario(
@@ -25,30 +28,24 @@ def write_planar3r_scenario(
     noise: float | None = None,
     failure_time: float | None = None,
 ) -> Path:
-    """A short planar 3R line scenario file (model by absolute path); ``noise`` adds seeded
-    start-pose noise, ``failure_time`` a lock of ``j1`` at that time."""
-    text = f"""
-name = "{name}"
-[model]
-path = "{PLANAR3R.as_posix()}"
-site = "ee"
-task = "planar-xy"
-[path]
-type = "line"
-duration = {duration}
-offset = [-0.1, 0.1, 0.0]
-settle = 0.2
-[initial]
-mode = "q"
-q = [0.0, 1.5, -1.0]
-"""
-    if noise is not None:
-        text += f"noise = {noise}\n"
-    if failure_time is not None:
-        text += f'[[failures]]\njoint = "j1"\ntime = {failure_time}\n'
-    p = tmp_path / f"{name}.toml"
-    p.write_text(text)
-    return p
+    """A short planar 3R line scenario file (model by absolute path; :mod:`harness`);
+    ``noise`` adds seeded start-pose noise, ``failure_time`` a lock of ``j1`` at that time."""
+    failures = [] if failure_time is None else [("j1", failure_time)]
+    return harness.write_planar3r_scenario(tmp_path, name=name, duration=duration, noise=noise, failures=failures)
+
+
+def run_cli(capsys: Any, *args: str) -> tuple[int, str, str]:
+    """``ftcontrol ARGS`` in this process (``ftcontrol.cli.main``): exit status, stdout, stderr
+    (``capsys``: pytest's capture fixture); a usage error's or ``--help``'s SystemExit is
+    its status."""
+    from ftcontrol import cli
+
+    try:
+        code = cli.main(list(args))
+    except SystemExit as exc:
+        code = int(exc.code or 0)
+    cap = capsys.readouterr()
+    return code, cap.out, cap.err
 
 
 def snapshot(d: Path) -> dict[str, bytes]:

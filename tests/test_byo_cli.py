@@ -13,18 +13,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import MODELS, PLANAR3R, ROOT
-from ftcontrol import cli
+from conftest import MODELS, PLANAR3R, ROOT, run_cli
 from ftcontrol.sim.scenario import load_scenario
-
-
-def run_main(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, str]:
-    try:
-        code = cli.main(list(args))
-    except SystemExit as exc:
-        code = int(exc.code or 0)
-    cap = capsys.readouterr()
-    return code, cap.out, cap.err
 
 
 def _one_line_error(code: int, err: str, *words: str) -> None:
@@ -53,7 +43,7 @@ TWO_LINK_URDF = """<?xml version="1.0"?>
 
 def test_scenario_new_copies_a_shipped_scenario(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "mine.toml"
-    code, stdout, err = run_main(capsys, "scenario", "new", "my-arm", "--from", "planar3r_hold", "-o", str(out))
+    code, stdout, err = run_cli(capsys, "scenario", "new", "my-arm", "--from", "planar3r_hold", "-o", str(out))
     assert code == 0, err
     assert f"wrote {out}" in stdout
     sc = load_scenario(out)  # valid, and works from any folder: the model path is absolute
@@ -61,13 +51,13 @@ def test_scenario_new_copies_a_shipped_scenario(tmp_path: Path, capsys: pytest.C
     shipped = tomllib.loads((ROOT / "scenarios" / "planar3r_hold.toml").read_text())
     assert tomllib.loads(out.read_text())["path"] == shipped["path"]
     before = out.read_bytes()
-    code, _, err = run_main(capsys, "scenario", "new", "my-arm", "-o", str(out))
+    code, _, err = run_cli(capsys, "scenario", "new", "my-arm", "-o", str(out))
     _one_line_error(code, err, str(out), "--force")
     assert out.read_bytes() == before  # never overwritten without --force
-    code, _, err = run_main(capsys, "scenario", "new", "x", "--from", "no_such", "-o", str(tmp_path / "x.toml"))
+    code, _, err = run_cli(capsys, "scenario", "new", "x", "--from", "no_such", "-o", str(tmp_path / "x.toml"))
     _one_line_error(code, err, "no_such", "planar3r_hold")
     assert not (tmp_path / "x.toml").exists()
-    code, _, err = run_main(capsys, "scenario", "new", "my arm", "-o", str(tmp_path / "y.toml"))
+    code, _, err = run_cli(capsys, "scenario", "new", "my arm", "-o", str(tmp_path / "y.toml"))
     _one_line_error(code, err, "name")
     assert not (tmp_path / "y.toml").exists()
 
@@ -76,7 +66,7 @@ def test_model_from_urdf_writes_a_runnable_mjcf(tmp_path: Path, capsys: pytest.C
     urdf = tmp_path / "two.urdf"
     urdf.write_text(TWO_LINK_URDF)
     out = tmp_path / "two.xml"
-    code, stdout, err = run_main(capsys, "model", "from-urdf", str(urdf), "-o", str(out), "--site", "tip")
+    code, stdout, err = run_cli(capsys, "model", "from-urdf", str(urdf), "-o", str(out), "--site", "tip")
     assert code == 0, err
     import mujoco
 
@@ -87,7 +77,7 @@ def test_model_from_urdf_writes_a_runnable_mjcf(tmp_path: Path, capsys: pytest.C
     mujoco.mj_kinematics(m, d)
     expect = [0.5 * math.cos(0.4) + 0.4 * math.cos(-0.3), 0.5 * math.sin(0.4) + 0.4 * math.sin(-0.3), 0.2]
     np.testing.assert_allclose(d.site_xpos[0], expect, atol=1e-6)  # XML keeps 6 digits
-    code, _, err = run_main(capsys, "model", "from-urdf", str(PLANAR3R), "-o", str(tmp_path / "x.xml"))
+    code, _, err = run_cli(capsys, "model", "from-urdf", str(PLANAR3R), "-o", str(tmp_path / "x.xml"))
     _one_line_error(code, err, "not a URDF")
     assert not (tmp_path / "x.xml").exists()
 
@@ -96,18 +86,18 @@ def test_analyze_site_position_and_joints(capsys: pytest.CaptureFixture[str]) ->
     """The site's world position at ``--q`` against the unit planar 3R's closed form; ``--joints``
     picks the arm (the others stay at the keyframe)."""
     q = [0.3, 0.5, -0.4]
-    code, out, err = run_main(capsys, "analyze", "planar3r.xml", "--q", ",".join(map(str, q)), "--json")
+    code, out, err = run_cli(capsys, "analyze", "planar3r.xml", "--q", ",".join(map(str, q)), "--json")
     assert code == 0, err
     rep = json.loads(out)
     a = np.cumsum(q)
     np.testing.assert_allclose(rep["site_position"][:2], [np.cos(a).sum(), np.sin(a).sum()], atol=1e-12)
-    code, out, err = run_main(capsys, "analyze", "planar3r.xml", "--joints", "j2,j3", "--q", "0.5,-0.4", "--json")
+    code, out, err = run_cli(capsys, "analyze", "planar3r.xml", "--joints", "j2,j3", "--q", "0.5,-0.4", "--json")
     assert code == 0, err
     rep = json.loads(out)
     assert rep["joints"] == ["j2", "j3"] and rep["n"] == 2
-    code, _, err = run_main(capsys, "analyze", "planar3r.xml", "--joints", "j2,nope")
+    code, _, err = run_cli(capsys, "analyze", "planar3r.xml", "--joints", "j2,nope")
     _one_line_error(code, err, "nope", "j1, j2, j3")
-    code, out, _ = run_main(capsys, "analyze", "planar3r.xml", "--q", "0.3,0.5,-0.4")
+    code, out, _ = run_cli(capsys, "analyze", "planar3r.xml", "--q", "0.3,0.5,-0.4")
     assert "site ee at (" in out
 
 
@@ -129,7 +119,7 @@ def test_unlimited_slide_adds_nothing_to_the_reach(tmp_path: Path, capsys: pytes
     assert kin.reach == pytest.approx(0.1 + 0.6 + 0.4)  # the anchors' chain: slide to h1 (0.1 up), 0.6, 0.4
     kin = ArmKinematics(load_model(arm('range="-0.5 0.8"')), "ee", "planar-xy")
     assert kin.reach == pytest.approx(0.1 + 0.6 + 0.4 + 0.8)
-    code, out, _ = run_main(capsys, "analyze", str(arm('range="-0.5 0.8"')), "--task", "planar-xy")
+    code, out, _ = run_cli(capsys, "analyze", str(arm('range="-0.5 0.8"')), "--task", "planar-xy")
     assert code == 0 and "slide joints s" in out and "--scale" in out
 
 
@@ -156,13 +146,13 @@ q = [0.0, 2.9, 0.1]
 joint = "j1"
 time = 1.2
 """)
-    code, out, err = run_main(capsys, "run", str(sc), "--no-log", "--json", "--out", str(tmp_path / "o"))
+    code, out, err = run_cli(capsys, "run", str(sc), "--no-log", "--json", "--out", str(tmp_path / "o"))
     assert code == 0, err
     s = json.loads(out)
     assert s["slack_solves"] > 0 and len(s["warnings"]) == 1
     w = s["warnings"][0]
     assert "before any failure" in w and "j2 at its position limit" in w
-    code, out, _ = run_main(capsys, "run", str(sc), "--no-log", "--out", str(tmp_path / "o2"))
+    code, out, _ = run_cli(capsys, "run", str(sc), "--no-log", "--out", str(tmp_path / "o2"))
     assert "warning: the task is infeasible before any failure" in out.replace("\n", " ")
 
 

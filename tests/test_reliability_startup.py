@@ -14,6 +14,7 @@ from pathlib import Path
 import pytest
 
 from conftest import ROOT, write_planar3r_scenario
+from harness import pool_stop_script, signal_hook_script
 
 STATUS = {signal.SIGINT: 130, signal.SIGTERM: 143, signal.SIGHUP: 129}
 
@@ -22,25 +23,6 @@ def _env() -> dict[str, str]:
     return {**os.environ, "PYTHONPATH": str(ROOT)}
 
 
-_HOOK = """
-import os, signal, sys
-class Kill:
-    def find_spec(self, name, path=None, target=None):
-        if name == {module!r}:
-            sys.meta_path.remove(self)
-            os.kill(os.getpid(), signal.SIG{sig})
-        return None
-sys.meta_path.insert(0, Kill())
-if {script!r}:  # as the console script pip writes
-    sys.argv = [{argv0!r}, *sys.argv[1:]]
-    from ftcontrol.cli import main
-    sys.exit(main())
-else:  # as python -m ftcontrol.cli
-    import runpy
-    sys.orig_argv = [sys.executable, "-m", "ftcontrol.cli", *sys.argv[1:]]
-    sys.argv = ["ftcontrol.cli", *sys.argv[1:]]
-    runpy.run_module("ftcontrol.cli", run_name="__main__", alter_sys=True)
-"""
 TRIGGERS = {
     "package": "ftcontrol.errors",  # imported by ftcontrol/__init__.py, just after the first lines
     "numpy": "numpy",  # the first heavy import (the old command line imported it first of all)
@@ -59,8 +41,7 @@ def test_a_signal_during_start_up(tmp_path: Path, sig: signal.Signals, moment: s
     gave "ImportError: initialization failed". Now: the one line and the exit status, and
     nothing written."""
     sc = write_planar3r_scenario(tmp_path, duration=600.0)
-    code = _HOOK.format(module=TRIGGERS[moment], sig=sig.name[3:], argv0=str(tmp_path / "bin" / "ftcontrol"),
-                        script=launcher == "script")
+    code = signal_hook_script(TRIGGERS[moment], sig.name[3:], str(tmp_path / "bin" / "ftcontrol"), script=launcher == "script")
     proc = subprocess.run([sys.executable, "-c", code, "run", str(sc), "--out", str(tmp_path / "o")], cwd=tmp_path,
                           env=_env(), text=True, capture_output=True, timeout=120)
     assert proc.returncode == STATUS[sig], proc.stderr
@@ -99,45 +80,12 @@ def test_a_signal_during_the_final_writes_is_reported_as_the_file_says(
     assert err.count("\n") == 1 and "Traceback" not in err
 
 
-_POOL = """
-import os, signal, time
-from multiprocessing import connection
-from ftcontrol.experiments.workers import start_pool, stop_pool
-
-PARENT = os.getpid()
-real_send = connection.Connection._send
-
-
-def send(self, buf, *args):
-    # in the worker, a big message (its result) is stopped half-way: SIGTERM after half of it
-    if os.getpid() != PARENT and len(buf) > 2**20:
-        real_send(self, buf[: len(buf) // 2], *args)
-        os.kill(os.getpid(), signal.SIGTERM)
-    real_send(self, buf, *args)
-
-
-connection.Connection._send = send
-
-
-def big(n):
-    return b"x" * n
-
-
-if __name__ == "__main__":
-    pool = start_pool(1, "fork")
-    fut = pool.submit(big, 8 * 2**20)
-    time.sleep(2.0)
-    stop_pool(pool)
-    print("stopped", flush=True)
-"""
-
-
 def test_a_stopped_pool_never_hangs_at_exit(tmp_path: Path) -> None:
     """Old code: a worker stopped while sending its result left the pool's manager thread
     waiting for the rest for ever, and the process hung at exit after printing
     "interrupted" (``compare`` stopped by SIGTERM, about 1 in 10; item 6)."""
     script = tmp_path / "pool.py"
-    script.write_text(_POOL)
+    script.write_text(pool_stop_script())  # one worker, stopped half-way through its 8 MiB result
     for _ in range(2):
         proc = subprocess.run([sys.executable, str(script)], cwd=tmp_path, env=_env(), text=True,
                               capture_output=True, timeout=60)

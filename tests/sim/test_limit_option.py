@@ -11,22 +11,12 @@ from pathlib import Path
 
 import pytest
 
-from conftest import SCENARIOS
-from ftcontrol import cli
+from conftest import SCENARIOS, run_cli
 from ftcontrol.errors import InputError
 from ftcontrol.experiments.campaign import resolve_campaign
 from ftcontrol.experiments.campaign.cells import cell_scenario
 from ftcontrol.sim.limit_option import parse_limit_option, with_limit_options
 from ftcontrol.sim.scenario import load_scenario, scenario_from_dict
-
-
-def _main(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, str]:
-    try:
-        code = cli.main(list(args))
-    except SystemExit as exc:
-        code = int(exc.code or 0)
-    cap = capsys.readouterr()
-    return code, cap.out, cap.err
 
 
 def test_the_text_is_the_file_entry() -> None:
@@ -60,7 +50,7 @@ def test_the_text_is_the_file_entry() -> None:
 def test_a_bad_limit_is_a_one_line_error(capsys: pytest.CaptureFixture[str], tmp_path: Path, spec: str, field: str,
                                          says: str) -> None:
     out = tmp_path / "out"
-    code, stdout, err = _main(capsys, "run", "planar3r_hold", "--no-log", "--out", str(out), "--limit", spec)
+    code, stdout, err = run_cli(capsys, "run", "planar3r_hold", "--no-log", "--out", str(out), "--limit", spec)
     assert code == 2 and stdout == ""
     assert err.startswith(f"ftcontrol: error: --limit {spec}: {field}: ") and says in err, err
     assert err.count("\n") == 1 and "Traceback" not in err
@@ -68,7 +58,7 @@ def test_a_bad_limit_is_a_one_line_error(capsys: pytest.CaptureFixture[str], tmp
 
 
 def test_not_key_value_is_a_one_line_error(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
-    code, _, err = _main(capsys, "campaign", "campaign_planar3r", "--out", str(tmp_path / "c"), "--limit", "max")
+    code, _, err = run_cli(capsys, "campaign", "campaign_planar3r", "--out", str(tmp_path / "c"), "--limit", "max")
     assert code == 2 and err == "ftcontrol: error: --limit max: 'max' is not key=value (e.g. 'type=joint-velocity,max=0.05')\n"
     assert not (tmp_path / "c").exists()
 
@@ -86,7 +76,7 @@ def test_a_cap_on_the_command_line_holds_in_the_physics(capsys: pytest.CaptureFi
     """Two ``--limit`` options on ``run``: j1 and j3 at 0.05 rad/s, j2 at 0.02 rad/s; the
     physics' speeds (``max_joint_speed``) within them to 1e-4 (the servo's uncompensated joint
     damping; tests/control/test_extensions.py), where the free run self-moves at 0.5 rad/s."""
-    code, out, err = _main(capsys, "run", "planar3r_hold", "--no-log", "--json", "--out", str(tmp_path / "r"),
+    code, out, err = run_cli(capsys, "run", "planar3r_hold", "--no-log", "--json", "--out", str(tmp_path / "r"),
                            "--limit", "type=joint-velocity,joints=j1;j3,max=0.05", "--limit", "type=joint-velocity,joints=j2,max=0.02")
     assert code == 0, err
     speeds = json.loads(out)["max_joint_speed"]
@@ -97,7 +87,7 @@ def test_a_cap_on_the_command_line_holds_in_the_physics(capsys: pytest.CaptureFi
 
 def test_compare_takes_the_limit_for_every_strategy(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
     out = tmp_path / "cmp"
-    code, _, err = _main(capsys, "compare", "planar3r_hold", "--strategies", "relative-maximin,manipulability", "--no-log",
+    code, _, err = run_cli(capsys, "compare", "planar3r_hold", "--strategies", "relative-maximin,manipulability", "--no-log",
                          "--out", str(out), "--limit", "type=joint-velocity,max=0.05")
     assert code == 0, err
     for s in ("relative-maximin", "manipulability"):

@@ -46,6 +46,11 @@ A scenario says which arm, which task, which path, which controller and which fa
     type = "joint-velocity"
     joints = ["j2", "j4"]              # default: every arm joint
     max = 0.5                          # rad/s
+
+    [model_error]                      # the controller's model off (ftcontrol.sim.model_error)
+    length = 0.03                      # relative std of the link lengths
+    mass = 0.05                        # relative std of the masses
+    seed = 0
 """
 
 from __future__ import annotations
@@ -61,6 +66,7 @@ from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError,
 from ftcontrol.control.config import ControllerConfig
 from ftcontrol.errors import InputError, ScenarioError
 from ftcontrol.resources import default_scenario, scenario_dir
+from ftcontrol.sim.model_error import ModelErrorSection
 from ftcontrol.sim.path_specs import PathSpec
 from ftcontrol.validation import first_error
 
@@ -244,6 +250,8 @@ class Scenario(_Strict):
     initial: InitialSection = Field(default=InitialSection(), description="the start configuration")
     failures: list[FailureSection] = Field(default=[], description="locked-joint failures")
     limits: list[LimitSection] = Field(default=[], description="limits added to the controller's joint box and floor")
+    model_error: ModelErrorSection | None = Field(
+        default=None, description="the controller's model off in link lengths and masses (ftcontrol.sim.model_error)")
     source: str = Field(default="<scenario>", exclude=True)
 
     @model_validator(mode="after")
@@ -326,7 +334,7 @@ def _loc(loc: tuple[int | str, ...]) -> str:
         return "(top level)"
     out = ""
     head, *rest = loc
-    if isinstance(head, str) and head in ("model", "path", "controller", "initial"):
+    if isinstance(head, str) and head in ("model", "path", "controller", "initial", "model_error"):
         out = f"[{head}]"
     elif head in ("failures", "limits"):
         if rest and isinstance(rest[0], int):

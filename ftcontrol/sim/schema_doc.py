@@ -146,8 +146,9 @@ def schema_markdown(schema: dict[str, Any] | None = None) -> str:
     defs = schema.get("$defs", {})
     lines = ["### Top level", "", *_table(schema), ""]
     for key, prop in schema["properties"].items():
-        if "$ref" in prop:
-            name = _ref_name(prop["$ref"])
+        ref = prop.get("$ref") or next((a["$ref"] for a in prop.get("anyOf", []) if "$ref" in a), None)  # optional tables
+        if ref is not None:
+            name = _ref_name(ref)
             lines += [f"### `[{key}]`", "", *_intro(defs[name]), *_table(defs[name]), ""]
         elif "oneOf" in prop:
             lines += [f"### `[{key}]`", "", f"One table per `{prop['discriminator']['propertyName']}`:", ""]

@@ -47,6 +47,7 @@ from numpy.typing import NDArray
 
 from ftcontrol.control import ControlOutput, FaultTolerantController
 from ftcontrol.control.config import ControllerConfig
+from ftcontrol.control.step import orientation_error
 from ftcontrol.control.limits import Limit, LimitContext, make_limit
 from ftcontrol.control.strategies import check_strategy, strategy_setup
 from ftcontrol.core import fast
@@ -66,6 +67,7 @@ from ftcontrol.sim.physics import (
 )
 from ftcontrol.sim.ft_cache import cached_certificate
 from ftcontrol.sim.ft_limits import FTCertificate
+from ftcontrol.sim.model_error import ControllerModel, controller_model
 from ftcontrol.sim.path_cache import PathMemo, memo_path
 from ftcontrol.sim.run_state import RunCheckpoint, RunState, restore_checkpoint, take_checkpoint
 from ftcontrol.sim.scenario import Scenario
@@ -118,6 +120,8 @@ class Simulation:
     brake_ids: NDArray[np.int64]
     certificate: FTCertificate | None = None
     path_memo: PathMemo | None = None
+    controller_model: ControllerModel | None = None
+    """With ``[model_error]``: the controller's wrong model (:mod:`ftcontrol.sim.model_error`)."""
     record: RunTrace = field(init=False)
     complete: bool = field(default=False, init=False)
     divergence: Divergence | None = field(default=None, init=False)
@@ -237,8 +241,9 @@ class Simulation:
         )
 
     def _servo_buffers(self) -> ServoBuffers:
-        kin, act = self.kinematics, self.actuation
-        return ServoBuffers.of(self.data, kin.qpos_ids, kin.dof_ids, kin.range, act.kind, act.act_ids, act.ff)
+        kin, act, cm = self.kinematics, self.actuation, self.controller_model
+        buf = ServoBuffers.of(self.data, kin.qpos_ids, kin.dof_ids, kin.range, act.kind, act.act_ids, act.ff)
+        return buf if cm is None else replace(buf, qfrc_bias=cm.dyn_data.qfrc_bias)  # the model's gravity compensation
 
     def _checkpoint(self, st: RunState, rec: RunTrace, k: int, t: float, wall_time: float) -> RunCheckpoint:
         """The run at the start of control step ``k`` (time ``t``), copied."""
@@ -279,7 +284,15 @@ class Simulation:
         mujoco.mj_kinematics(m, d)
         mujoco.mj_comPos(m, d)
         tgt = self.path.sample(t) if self.path_memo is None else self.path_memo.sample(t)
-        out = self.controller.step(d, tgt.position, tgt.quat, tgt.velocity, tgt.angular_velocity)
+        cm = self.controller_model
+        if cm is None:
+            out = self.controller.step(d, tgt.position, tgt.quat, tgt.velocity, tgt.angular_velocity)
+        else:  # the controller sees its own model at the measured joint angles
+            cd = cm.kinematic_data(d)
+            pos, quat = cm.controller_target(d, tgt.position, tgt.quat)
+            out = self.controller.step(cd, pos, quat, tgt.velocity, tgt.angular_velocity)
+            out = out._replace(pos_err=float(np.linalg.norm(tgt.position - d.site_xpos[self.kinematics.site_id])),
+                               ori_err=_true_ori_err(self.kinematics, d, tgt.quat))
         self._record(rec, k, t, tgt, out, st.locked)
         st.last_r, st.last_w = out.r, out.measures.w
         return out.qdot
@@ -328,12 +341,19 @@ class Simulation:
         accel = (qdot - prev) / (self.substeps * h)
         qacc, tau = st.qacc, st.tau
         qacc[dofs] = accel
-        mujoco.mj_mulM(m, d, tau, qacc)
+        cm = self.controller_model
+        if cm is None:
+            mujoco.mj_mulM(m, d, tau, qacc)
+        else:  # the servo's feed-forward with the controller's model, at each substep's state
+            cm.refresh_dynamics(d)
+            mujoco.mj_mulM(cm.model, cm.dyn_data, tau, qacc)
         tau_arm = tau[dofs]
         substep = servo_substep if self.servo_kernel else servo_substep_reference
         buf, q_ref, powered, kp, kd = st.servo, st.q_ref, st.powered, act.kp, act.kd
         assert buf is not None
         for s in range(self.substeps):
+            if cm is not None and s:
+                cm.refresh_dynamics(d)
             substep(buf, s, h, prev, accel, q_ref, MAX_REFERENCE_LEAD, kp, kd, tau_arm, powered)
             if st.pending_lock and st.pending_lock[0].time <= float(d.time) + 1e-9:
                 self._engage_brakes(st)
@@ -478,11 +498,23 @@ def build_simulation(sc: Scenario, *, strategy: str | None = None, limits: Seque
             certified.append(cached_certificate(sc, kin, memo.path, q0))
         return np.asarray(certified[0].ranges, dtype=np.float64)
 
-    ctx = LimitContext(kin, vlim, config.limit_gain, certified_ranges)
+    cm = controller_model(model, kin, sc.model_error)
+    ckin = kin if cm is None else cm.kinematics  # the controller's arm: its own model's
+    ctx = LimitContext(ckin, vlim, config.limit_gain, certified_ranges)
     ctrl_limits = [make(ctx) for make in setup.limits] + _limits(sc, ctx, limits)
-    ctrl = FaultTolerantController(kin, config, vlim, limits=ctrl_limits, objectives=[setup.objective])
+    ctrl = FaultTolerantController(ckin, config, vlim, limits=ctrl_limits, objectives=[setup.objective])
     cert = certified[0] if certified else None
-    return Simulation(sc, model, d, kin, ctrl, memo.path, failures, q0, substeps, actuation, brake_ids, cert, memo)
+    return Simulation(sc, model, d, kin, ctrl, memo.path, failures, q0, substeps, actuation, brake_ids, cert, memo, cm)
+
+
+def _true_ori_err(kin: ArmKinematics, d: mujoco.MjData, target_quat: FloatArray) -> float:
+    """The true orientation error angle (rad; NaN for a task without orientation)."""
+    if not kin.task.has_orientation:
+        return float("nan")
+    quat = np.empty(4)
+    mujoco.mju_mat2Quat(quat, d.site_xmat[kin.site_id])
+    e = orientation_error(target_quat, quat)
+    return float(math.sqrt(e @ e))
 
 
 def _check_reachable(sc: Scenario, kin: ArmKinematics, d: mujoco.MjData, path: TargetPath | PathMemo) -> None:

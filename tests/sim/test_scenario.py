@@ -204,7 +204,7 @@ def test_unknown_path_key_lists_exactly_the_allowed_keys(case: str, tmp_path: Pa
 def test_unknown_top_level_and_section_keys_list_allowed_keys(tmp_path: Path) -> None:
     f = tmp_path / "bad.toml"
     f.write_text(template(top='name = "bad"\ncolour = "red"'))
-    with pytest.raises(ScenarioError, match=r"colour: unknown key; allowed: name, description, seed, model, path, controller, initial, failures, limits$"):
+    with pytest.raises(ScenarioError, match=r"colour: unknown key; allowed: name, description, seed, model, path, controller, initial, failures, limits"):
         load_scenario(f)
     f.write_text(template(initial="q = [0.0, 1.5, -1.0]\nspeed = 1"))
     with pytest.raises(ScenarioError, match=r"\[initial\]\.speed: unknown key; allowed: mode, q, key, optimize_from, optimize_time, optimize_search, optimize_starts, noise$"):

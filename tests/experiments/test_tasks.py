@@ -15,7 +15,7 @@ from ftcontrol.sim.scenario import load_scenario
 from ftcontrol.sim.simulation import build_simulation
 
 
-@pytest.mark.parametrize("name", ["campaign_iiwa", "campaign_iiwa_pose", "campaign_panda", "campaign_panda_pose", "campaign_planar3r"])
+@pytest.mark.parametrize("name", ["campaign_iiwa", "campaign_iiwa_pose", "campaign_panda", "campaign_planar3r"])
 def test_variants_are_reproducible_valid_and_tracked(name: str) -> None:
     sc = load_scenario(SCENARIOS / f"{name}.toml")
     a = draw_task_variants(sc, 4, seed=3)

@@ -78,7 +78,6 @@ FACTORS: dict[str, tuple[str, list[Level]]] = {
         ("none (base)", {}, []),
         ("2 % / 2 %", {"model_error": {"length": 0.02, "mass": 0.02, "seed": 0}}, []),
         ("5 % / 5 %", {"model_error": {"length": 0.05, "mass": 0.05, "seed": 0}}, []),
-        ("5 % / 5 %, seed 1", {"model_error": {"length": 0.05, "mass": 0.05, "seed": 1}}, []),
     ]),
 }
 

@@ -7,7 +7,11 @@ against min-norm: 2 comparisons, Holm within them), at a reduced scale (``--task
 comparison, 12 clusters, so the exact sign-flip test's smallest p is 2/4096). One factor is
 changed at a time from the scenario's own value (the "base" row of every table):
 
-* ``tolerance``: ``[path].tolerance`` (m), which decides completion and recovery;
+* ``tolerance``: ``[path].tolerance`` (m), which decides completion and recovery; it changes
+  nothing in the physics, so its levels judge the base run's rows again (completed: the
+  post-failure maximum position error within it; recovered, where judged: the post-recovery
+  maximum within it; checked to reproduce the stored flags at the base tolerance) and
+  evaluate them with the campaign's own :func:`campaign_evaluation` (position task only);
 * ``recovery``: ``[path].recovery_window`` (s after each detection left out of recovery);
 * ``delay``: the detection delay (s, ``campaign --detection-delay``);
 * ``rate``: ``[controller].rate`` (Hz);
@@ -49,10 +53,10 @@ Level = tuple[str, dict[str, Any], list[str]]
 """(label, changes to the scenario's tables, extra campaign arguments)."""
 
 FACTORS: dict[str, tuple[str, list[Level]]] = {
-    "tolerance": ("[path].tolerance (m)", [
-        ("2 mm", {"path": {"tolerance": 0.002}}, []),
+    "tolerance": ("[path].tolerance (m)", [  # evaluation only: the base run's rows judged again
+        ("2 mm", {"rejudge": {"tolerance": 0.002}}, []),
         ("5 mm (base)", {}, []),
-        ("10 mm", {"path": {"tolerance": 0.010}}, []),
+        ("10 mm", {"rejudge": {"tolerance": 0.010}}, []),
     ]),
     "recovery": ("[path].recovery_window (s)", [
         ("0.25 s", {"path": {"recovery_window": 0.25}}, []),
@@ -167,6 +171,36 @@ def level_rows(label: str, report: dict[str, Any]) -> list[str]:
     return rows
 
 
+def rejudged_report(base_run: Path, tolerance: float) -> dict[str, Any]:
+    """``report.json`` of the base run's rows judged at another position ``tolerance`` (m)."""
+    import csv
+
+    from ftcontrol.experiments.campaign.evaluation import campaign_evaluation
+    from ftcontrol.experiments.campaign.report import campaign_family
+
+    with open(base_run / "results.csv", newline="", encoding="utf-8") as fh:
+        rows = list(csv.DictReader(fh))
+    man = json.loads((base_run / "campaign.json").read_text(encoding="utf-8"))
+    out = []
+    for r in rows:
+        r = dict(r)
+        if r.get("post_max_orientation"):
+            raise SystemExit("the tolerance levels re-judge position tasks only")
+        if r["failed_joints"] and not r.get("error"):
+            base_tol = float(r["tolerance"])
+            done = float(r["post_max_position"]) <= base_tol
+            if (r["task_completed"] == "true") != done:  # the stored flag is what this rule gives
+                raise SystemExit(f"cell {r['cell_id']}: task_completed is not post_max_position <= tolerance")
+            r["task_completed"] = "true" if float(r["post_max_position"]) <= tolerance else "false"
+            if r["task_recovered"] in ("true", "false") and r.get("post_recovery_max_position"):
+                if (r["task_recovered"] == "true") != (float(r["post_recovery_max_position"]) <= base_tol):
+                    raise SystemExit(f"cell {r['cell_id']}: task_recovered is not post_recovery_max <= tolerance")
+                r["task_recovered"] = "true" if float(r["post_recovery_max_position"]) <= tolerance else "false"
+            r["tolerance"] = repr(tolerance)
+        out.append(r)
+    return campaign_evaluation(out, family=campaign_family(man["arguments"], out))
+
+
 def factor_table(factor: str, out: Path, args: argparse.Namespace) -> str:
     title, levels = FACTORS[factor]
     head = [f"#### Sensitivity to {title}", "",
@@ -175,8 +209,13 @@ def factor_table(factor: str, out: Path, args: argparse.Namespace) -> str:
     cmds, rows = [], []
     clusters = None
     for label, changes, extra in levels:
-        run_dir, cmd = run_level(out, factor, label, changes, extra, args)
-        report = json.loads((run_dir / "report.json").read_text(encoding="utf-8"))
+        if "rejudge" in changes:
+            run_dir, cmd = run_level(out, factor, label, {}, [], args)
+            report = rejudged_report(run_dir, changes["rejudge"]["tolerance"])
+            cmd = f"# {label}: the base run's rows judged at {changes['rejudge']['tolerance']} m (rejudged_report)"
+        else:
+            run_dir, cmd = run_level(out, factor, label, changes, extra, args)
+            report = json.loads((run_dir / "report.json").read_text(encoding="utf-8"))
         rows += level_rows(label, report)
         pair = report["pairs"][0]
         clusters = pair["cluster_test"]["clusters"]

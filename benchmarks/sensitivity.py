@@ -59,24 +59,20 @@ FACTORS: dict[str, tuple[str, list[Level]]] = {
         ("10 mm", {"rejudge": {"tolerance": 0.010}}, []),
     ]),
     "recovery": ("[path].recovery_window (s)", [
-        ("0.25 s", {"path": {"recovery_window": 0.25}}, []),
         ("0.5 s (base)", {}, []),
         ("1.0 s", {"path": {"recovery_window": 1.0}}, []),
     ]),
     "delay": ("detection delay (s, --detection-delay)", [
         ("0 s (base)", {}, []),
-        ("0.05 s", {}, ["--detection-delay", "0.05"]),
         ("0.2 s", {}, ["--detection-delay", "0.2"]),
     ]),
     "rate": ("[controller].rate (Hz)", [
         ("50 Hz", {"controller": {"rate": 50.0}}, []),
         ("100 Hz (base)", {}, []),
-        ("200 Hz", {"controller": {"rate": 200.0}}, []),
     ]),
     "gains": ("[controller].position_gain (1/s)", [
         ("10 /s", {"controller": {"position_gain": 10.0}}, []),
         ("20 /s (base)", {}, []),
-        ("40 /s", {"controller": {"position_gain": 40.0}}, []),
     ]),
     "mismatch": ("[model_error] length and mass std (relative)", [
         ("none (base)", {}, []),

@@ -5,7 +5,8 @@ position campaign (``scenarios/campaign_iiwa.toml``), the family fixed by the de
 against min-norm: 2 comparisons, Holm within them), at a reduced scale (``--tasks 12 --times
 4`` by default: 12 task variants x 7 joints x 4 failure times = 336 paired failure cells per
 comparison, 12 clusters, so the exact sign-flip test's smallest p is 2/4096). One factor is
-changed at a time from the scenario's own value (the "base" row of every table):
+changed at a time from the scenario's own value (the "base" row of every table; the base run
+is shared by every table):
 
 * ``tolerance``: ``[path].tolerance`` (m), which decides completion and recovery; it changes
   nothing in the physics, so its levels judge the base run's rows again (completed: the
@@ -15,7 +16,8 @@ changed at a time from the scenario's own value (the "base" row of every table):
 * ``recovery``: ``[path].recovery_window`` (s after each detection left out of recovery);
 * ``delay``: the detection delay (s, ``campaign --detection-delay``);
 * ``rate``: ``[controller].rate`` (Hz);
-* ``gains``: ``[controller].position_gain`` (1/s);
+* ``gains``: ``[controller].position_gain`` (1/s) and ``[controller].gain`` (the secondary
+  objective's gain ``k``: how hard the strategies climb their measure);
 * ``mismatch``: ``[model_error]`` (the controller's model off in link lengths and masses by
   a relative std, :mod:`ftcontrol.sim.model_error`; one seeded draw per level).
 
@@ -70,9 +72,10 @@ FACTORS: dict[str, tuple[str, list[Level]]] = {
         ("50 Hz", {"controller": {"rate": 50.0}}, []),
         ("100 Hz (base)", {}, []),
     ]),
-    "gains": ("[controller].position_gain (1/s)", [
-        ("10 /s", {"controller": {"position_gain": 10.0}}, []),
-        ("20 /s (base)", {}, []),
+    "gains": ("[controller].position_gain K_p (1/s) and gain k (the secondary objective's, rad/s)", [
+        ("K_p 10, k 5", {"controller": {"position_gain": 10.0}}, []),
+        ("K_p 20, k 5 (base)", {}, []),
+        ("K_p 20, k 2.5", {"controller": {"gain": 2.5}}, []),
     ]),
     "mismatch": ("[model_error] length and mass std (relative)", [
         ("none (base)", {}, []),

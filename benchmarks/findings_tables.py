@@ -82,12 +82,26 @@ def lost_everywhere(run: Path) -> list[str]:
             + ", ".join(f"{j} {counts.get(j, 0)}/{per[j]}" for j in sorted(per)) + "."]
 
 
+def nominal(run: Path) -> list[str]:
+    """The no-failure cells completed, and the pre-failure maximum position error (servo lag)."""
+    import numpy as np
+
+    with open(run / "results.csv", newline="", encoding="utf-8") as fh:
+        rows = list(csv.DictReader(fh))
+    nom = [r for r in rows if not r["failed_joints"]]
+    ok = sum(r["task_completed"].lower() in ("true", "1") for r in nom)
+    pre = np.array([float(r["pre_max_position"]) for r in rows if r["failed_joints"] and r["pre_max_position"]])
+    return [f"No-failure cells completed: {ok} of {len(nom)}; pre-failure maximum position error over the failure "
+            f"cells: median {1e3 * np.median(pre):.2f} mm, 99th percentile {1e3 * np.percentile(pre, 99):.2f} mm, "
+            f"largest {1e3 * pre.max():.1f} mm."]
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("run", type=Path, help="a campaign's output folder (report.json, results.csv)")
     args = ap.parse_args(argv)
     report = json.loads((args.run / "report.json").read_text(encoding="utf-8"))
-    print("\n".join([*strategy_table(report), "", *pair_table(report), "", *lost_everywhere(args.run)]))
+    print("\n".join([*strategy_table(report), "", *pair_table(report), "", *lost_everywhere(args.run), "", *nominal(args.run)]))
     return 0
 
 

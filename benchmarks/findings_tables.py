@@ -96,12 +96,27 @@ def nominal(run: Path) -> list[str]:
             f"largest {1e3 * pre.max():.1f} mm."]
 
 
+def tolerance_table(report: dict[str, Any], at_mm: tuple[float, ...] = (1.0, 2.0, 5.0, 20.0)) -> list[str]:
+    """``report.json``'s tolerance curves (post-failure and post-recovery) at the grid points
+    nearest ``at_mm``."""
+    curve = report["tolerance_curve"]
+    tols = curve["tolerances_m"]
+    idx = [min(range(len(tols)), key=lambda i: abs(tols[i] - x / 1e3)) for x in at_mm]
+    head = " / ".join(f"{1e3 * tols[i]:.1f}" for i in idx)
+    rows = [f"| strategy | post-failure completion at {head} mm | post-recovery at {head} mm |", "|---|---|---|"]
+    for name in sorted(curve["post_failure"]):
+        pf = " / ".join(f"{100 * curve['post_failure'][name][i]:.1f}" for i in idx)
+        pr = " / ".join(f"{100 * curve['post_recovery'][name][i]:.1f}" for i in idx) if "post_recovery" in curve else "-"
+        rows.append(f"| {name} | {pf} % | {pr} % |")
+    return rows
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("run", type=Path, help="a campaign's output folder (report.json, results.csv)")
     args = ap.parse_args(argv)
     report = json.loads((args.run / "report.json").read_text(encoding="utf-8"))
-    print("\n".join([*strategy_table(report), "", *pair_table(report), "", *lost_everywhere(args.run), "", *nominal(args.run)]))
+    print("\n".join([*strategy_table(report), "", *pair_table(report), "", *tolerance_table(report), "", *lost_everywhere(args.run), "", *nominal(args.run)]))
     return 0
 
 

@@ -51,6 +51,10 @@ A scenario says which arm, which task, which path, which controller and which fa
     type = "sphere"                    # sphere | box | capsule
     position = [0.5, 0.2, 0.0]         # m
     radius = 0.1                       # m
+    [model_error]                      # the controller's model off (ftcontrol.sim.model_error)
+    length = 0.03                      # relative std of the link lengths
+    mass = 0.05                        # relative std of the masses
+    seed = 0
 """
 
 from __future__ import annotations
@@ -67,6 +71,7 @@ from ftcontrol.control.config import ControllerConfig
 from ftcontrol.errors import InputError, ScenarioError
 from ftcontrol.resources import default_scenario, scenario_dir
 from ftcontrol.sim.obstacles import ObstacleSpec
+from ftcontrol.sim.model_error import ModelErrorSection
 from ftcontrol.sim.path_specs import PathSpec
 from ftcontrol.validation import first_error
 
@@ -268,6 +273,8 @@ class Scenario(_Strict):
         default=[], max_length=1000, description="static obstacles (sphere, box, capsule) added to the model and kept clear by "
         "the obstacle limit (its margin and gains: a [[limits]] entry of type obstacles)",
     )
+    model_error: ModelErrorSection | None = Field(
+        default=None, description="the controller's model off in link lengths and masses (ftcontrol.sim.model_error)")
     source: str = Field(default="<scenario>", exclude=True)
 
     @model_validator(mode="after")
@@ -350,7 +357,7 @@ def _loc(loc: tuple[int | str, ...]) -> str:
         return "(top level)"
     out = ""
     head, *rest = loc
-    if isinstance(head, str) and head in ("model", "path", "controller", "initial"):
+    if isinstance(head, str) and head in ("model", "path", "controller", "initial", "model_error"):
         out = f"[{head}]"
     elif head in ("failures", "limits", "obstacles"):
         if rest and isinstance(rest[0], int):

@@ -47,6 +47,7 @@ from numpy.typing import NDArray
 
 from ftcontrol.control import ControlOutput, FaultTolerantController
 from ftcontrol.control.config import ControllerConfig
+from ftcontrol.control.step import orientation_error
 from ftcontrol.control.limits import Limit, LimitContext, make_limit
 from ftcontrol.control.strategies import check_strategy, strategy_setup
 from ftcontrol.core import fast
@@ -70,6 +71,7 @@ from ftcontrol.sim.clearance import Clearance
 from ftcontrol.control.strategies.ftplan import PlannedNominal
 from ftcontrol.planning.cache import cached_plan
 from ftcontrol.planning.planner import FTPlan
+from ftcontrol.sim.model_error import ControllerModel, controller_model
 from ftcontrol.sim.path_cache import PathMemo, memo_path
 from ftcontrol.sim.run_state import RunCheckpoint, RunState, restore_checkpoint, take_checkpoint
 from ftcontrol.sim.scenario import Scenario
@@ -125,6 +127,8 @@ class Simulation:
     plan: FTPlan | None = None
     """With ``ft-plan``, the nominal motion planned before the path starts
     (:func:`ftcontrol.planning.planner.plan_motion`)."""
+    controller_model: ControllerModel | None = None
+    """With ``[model_error]``: the controller's wrong model (:mod:`ftcontrol.sim.model_error`)."""
     record: RunTrace = field(init=False)
     complete: bool = field(default=False, init=False)
     divergence: Divergence | None = field(default=None, init=False)
@@ -244,8 +248,9 @@ class Simulation:
         )
 
     def _servo_buffers(self) -> ServoBuffers:
-        kin, act = self.kinematics, self.actuation
-        return ServoBuffers.of(self.data, kin.qpos_ids, kin.dof_ids, kin.range, act.kind, act.act_ids, act.ff)
+        kin, act, cm = self.kinematics, self.actuation, self.controller_model
+        buf = ServoBuffers.of(self.data, kin.qpos_ids, kin.dof_ids, kin.range, act.kind, act.act_ids, act.ff)
+        return buf if cm is None else replace(buf, qfrc_bias=cm.dyn_data.qfrc_bias)  # the model's gravity compensation
 
     def _checkpoint(self, st: RunState, rec: RunTrace, k: int, t: float, wall_time: float) -> RunCheckpoint:
         """The run at the start of control step ``k`` (time ``t``), copied."""
@@ -286,7 +291,15 @@ class Simulation:
         mujoco.mj_kinematics(m, d)
         mujoco.mj_comPos(m, d)
         tgt = self.path.sample(t) if self.path_memo is None else self.path_memo.sample(t)
-        out = self.controller.step(d, tgt.position, tgt.quat, tgt.velocity, tgt.angular_velocity)
+        cm = self.controller_model
+        if cm is None:
+            out = self.controller.step(d, tgt.position, tgt.quat, tgt.velocity, tgt.angular_velocity)
+        else:  # the controller sees its own model at the measured joint angles
+            cd = cm.kinematic_data(d)
+            pos, quat = cm.controller_target(d, tgt.position, tgt.quat)
+            out = self.controller.step(cd, pos, quat, tgt.velocity, tgt.angular_velocity)
+            out = out._replace(pos_err=float(np.linalg.norm(tgt.position - d.site_xpos[self.kinematics.site_id])),
+                               ori_err=_true_ori_err(self.kinematics, d, tgt.quat))
         self._record(rec, k, t, tgt, out, st.locked)
         st.last_r, st.last_w = out.r, out.measures.w
         return out.qdot
@@ -335,12 +348,19 @@ class Simulation:
         accel = (qdot - prev) / (self.substeps * h)
         qacc, tau = st.qacc, st.tau
         qacc[dofs] = accel
-        mujoco.mj_mulM(m, d, tau, qacc)
+        cm = self.controller_model
+        if cm is None:
+            mujoco.mj_mulM(m, d, tau, qacc)
+        else:  # the servo's feed-forward with the controller's model, at each substep's state
+            cm.refresh_dynamics(d)
+            mujoco.mj_mulM(cm.model, cm.dyn_data, tau, qacc)
         tau_arm = tau[dofs]
         substep = servo_substep if self.servo_kernel else servo_substep_reference
         buf, q_ref, powered, kp, kd = st.servo, st.q_ref, st.powered, act.kp, act.kd
         assert buf is not None
         for s in range(self.substeps):
+            if cm is not None and s:
+                cm.refresh_dynamics(d)
             substep(buf, s, h, prev, accel, q_ref, MAX_REFERENCE_LEAD, kp, kd, tau_arm, powered)
             if st.pending_lock and st.pending_lock[0].time <= float(d.time) + 1e-9:
                 self._engage_brakes(st)
@@ -487,16 +507,18 @@ def build_simulation(sc: Scenario, *, strategy: str | None = None, limits: Seque
             certified.append(cached_certificate(sc, kin, memo.path, q0))
         return np.asarray(certified[0].ranges, dtype=np.float64)
 
+    cm = controller_model(model, kin, sc.model_error)
+    ckin = kin if cm is None else cm.kinematics  # the controller's arm: its own model's
     _check_clear(sc, kin, q0)
-    ctx = LimitContext(kin, vlim, config.limit_gain, certified_ranges)
+    ctx = LimitContext(ckin, vlim, config.limit_gain, certified_ranges)
     ctrl_limits = [make(ctx) for make in setup.limits] + _limits(sc, ctx, limits)
-    ctrl = FaultTolerantController(kin, config, vlim, limits=ctrl_limits, objectives=[setup.objective])
+    ctrl = FaultTolerantController(ckin, config, vlim, limits=ctrl_limits, objectives=[setup.objective])
     cert = certified[0] if certified else None
     plan = None
     if isinstance(setup.objective, PlannedNominal):
-        plan = cached_plan(sc, kin, memo.path, q0, ctrl.velocity_limits)
+        plan = cached_plan(sc, ckin, memo.path, q0, ctrl.velocity_limits)
         setup.objective.bind(plan.at)
-    return Simulation(sc, model, d, kin, ctrl, memo.path, failures, q0, substeps, actuation, brake_ids, cert, memo, plan)
+    return Simulation(sc, model, d, kin, ctrl, memo.path, failures, q0, substeps, actuation, brake_ids, cert, memo, plan=plan, controller_model=cm)
 
 
 def _check_clear(sc: Scenario, kin: ArmKinematics, q0: FloatArray) -> None:
@@ -507,6 +529,16 @@ def _check_clear(sc: Scenario, kin: ArmKinematics, q0: FloatArray) -> None:
     if d < 0:
         raise ScenarioError(f"the start configuration {np.round(q0, 3).tolist()} overlaps an obstacle "
                             f"(clearance {d:.3f} m); move the obstacle or the start", source=sc.source, field="[[obstacles]]")
+
+
+def _true_ori_err(kin: ArmKinematics, d: mujoco.MjData, target_quat: FloatArray) -> float:
+    """The true orientation error angle (rad; NaN for a task without orientation)."""
+    if not kin.task.has_orientation:
+        return float("nan")
+    quat = np.empty(4)
+    mujoco.mju_mat2Quat(quat, d.site_xmat[kin.site_id])
+    e = orientation_error(target_quat, quat)
+    return float(math.sqrt(e @ e))
 
 
 def _check_reachable(sc: Scenario, kin: ArmKinematics, d: mujoco.MjData, path: TargetPath | PathMemo) -> None:

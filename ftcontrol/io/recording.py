@@ -151,26 +151,6 @@ def _f64(a: Any) -> FloatArray:
     return np.asarray(a, dtype=np.float64)
 
 
-@dataclass(frozen=True)
-class _PoseSource:
-    """Which coordinates a recording replays the bodies' poses from, for the whole recording:
-    every coordinate of the physics where the trace has them (``whole``; the viewer never
-    shows a pose the physics did not have: a held base, a passive finger), else the arm's
-    joints with the rest at ``qpos0``; ``moving``: the bodies those coordinates move."""
-
-    whole: bool
-    replay: PoseReplay
-    moving: NDArray[np.intp]
-
-    @classmethod
-    def of(cls, model: mujoco.MjModel, kin: ArmKinematics, trace: RunTrace, stop: int) -> _PoseSource:
-        """The source for ``trace``, first appended up to row ``stop`` (a trace's columns are
-        allocated once, :meth:`RunTrace.allocate`: the same choice for every later append)."""
-        if trace.qpos.shape[1:] == (model.nq,) and trace.qpos.shape[0] >= stop:
-            return cls(True, PoseReplay(model, np.arange(model.nq)), np.flatnonzero(jointed_bodies(model)))
-        return cls(False, PoseReplay(model, kin.qpos_ids), np.flatnonzero(moving_bodies(model, kin)))
-
-
 class RunRecording:
     """One run's recording stream (see :func:`open_recording`); :attr:`sent` rows appended so far."""
 
@@ -182,7 +162,7 @@ class RunRecording:
         self._marker, self._failure_radius = max(0.01, 0.012 * reach), max(0.08, 0.035 * reach)
         self._arm_ids = arm_body_ids(model, kin)
         self._bodies = body_entities(model)
-        self._pose: _PoseSource | None = None  # chosen at the first append (the trace's columns)
+        self._pose: tuple[bool, PoseReplay, NDArray[np.intp]] | None = None  # chosen at the first append
         self._styled: set[str] = set()
         self._events: set[tuple[str, str]] = set()
         self._failures: dict[str, tuple[float, float]] = {}
@@ -241,18 +221,23 @@ class RunRecording:
             return
         t = _f64(trace.t)
         tc = t[start:stop]
-        if self._pose is None:
-            self._pose = _PoseSource.of(self.meta.model, self.meta.kinematics, trace, stop)
-        pose = self._pose
-        coords = trace.qpos if pose.whole else trace.q
-        replay = replay_kinematics(self.meta.model, self.meta.kinematics, _f64(coords[start:stop]), pose.replay)
+        if self._pose is None:  # once: a trace's columns are allocated once (RunTrace.allocate)
+            # every coordinate of the physics where the trace has them (the viewer never shows a pose the
+            # physics did not have: a held base, a passive finger); else the arm's joints, the rest at qpos0
+            model, kin = self.meta.model, self.meta.kinematics
+            whole = trace.qpos.shape[1:] == (model.nq,) and trace.qpos.shape[0] >= stop
+            self._pose = ((True, PoseReplay(model, np.arange(model.nq)), np.flatnonzero(jointed_bodies(model))) if whole
+                          else (False, PoseReplay(model, kin.qpos_ids), np.flatnonzero(moving_bodies(model, kin))))
+        whole, replayer, moving = self._pose
+        coords = trace.qpos if whole else trace.q
+        replay = replay_kinematics(self.meta.model, self.meta.kinematics, _f64(coords[start:stop]), replayer)
         if self._last_time is None:
-            self._first_rows(trace, start, stop, replay, pose.moving)
+            self._first_rows(trace, start, stop, replay, moving)
         self._frame_pts.append(framing_points(replay, self._arm_ids, _f64(trace.ee_pos[start:stop]), samples=8))
         self._send_view()
         if self.meta.geometry and replay.rows.size:
             bt = tc[replay.rows]
-            for b in pose.moving:
+            for b in moving:
                 self._send(self._bodies[b], bt, rr.Transform3D.columns(translation=replay.xpos[:, b],
                                                                       quaternion=replay.xquat_xyzw[:, b]))
         for entity, arr, color, radius in (("world/ee", trace.ee_pos, _EE_COLOR, self._marker),

@@ -326,8 +326,9 @@ def cmd_plan(args: argparse.Namespace) -> int:
     sc = load_scenario(_resolve_scenario_path(args.scenario))
     with out_maker(args.out, args.force, f"plan-{sc.display_name}") as make:
         plan, path = plan_scenario(sc, make, samples=args.samples, candidates=args.candidates)
+    seeds = "".join(f", {name} {score}" for name, score in plan.seed_scores.items())
     print(f"{sc.display_name}: the plan survives {plan.score} of {plan.locks} single locks (the min-norm nominal "
-          f"{plan.nominal_score}); planning time {plan.planning_time:.1f} s; wrote {path}")
+          f"{plan.nominal_score}{seeds}); planning time {plan.planning_time:.1f} s; wrote {path}")
     return 0
 
 

@@ -5,7 +5,9 @@ or the same seed's noise); they differ only in their failures, which come after 
 made, so they share one plan. :func:`~ftcontrol.planning.planner.plan_motion` is
 deterministic in its inputs; the key holds all of them: the model file (path, size,
 modification time), the scenario's ``[model]`` and ``[path]`` sections, the start
-configuration's bytes, the start target, the speed limits and the search settings. A hit
+configuration's bytes, the start target, the speed limits and the search settings (the
+seed strategies among them) and, when the settings search seed lanes, the whole scenario
+but its name, description, start and failures (the seeds are its runs, :mod:`ftcontrol.planning.seeds`). A hit
 returns the same frozen :class:`~ftcontrol.planning.planner.FTPlan`: results are the same as
 without the cache. (Each worker process of a campaign plans each variant it meets once; the
 first cell, run before the workers fork, plans the first variant for all of them.)
@@ -22,7 +24,8 @@ from numpy.typing import NDArray
 from ftcontrol.core.kinematics import ArmKinematics
 from ftcontrol.memo import LRUCache, file_stamp
 from ftcontrol.planning.oracle import build_reach_problem
-from ftcontrol.planning.planner import PLAN_SEARCH, FTPlan, PlanSettings, Progress, plan_motion
+from ftcontrol.planning.planner import PLAN_SEARCH, FTPlan, PlanSettings, Progress, SeedMotion, plan_motion
+from ftcontrol.planning.seeds import seed_motions
 from ftcontrol.sim.clearance import Clearance
 from ftcontrol.sim.obstacles import obstacle_limit
 from ftcontrol.sim.scenario import Scenario
@@ -33,19 +36,22 @@ __all__ = ["CACHE_SIZE", "cached_plan", "plan_for"]
 CACHE_SIZE = 16
 """Plans kept per process (least recently used dropped first)."""
 
+_NOT_IN_SEEDS = {"name", "description", "seed", "initial", "failures"}
+"""Scenario fields the seed runs do not depend on (their start is ``q0``, in the key)."""
+
 _CACHE: LRUCache[tuple[Any, ...], FTPlan] = LRUCache(CACHE_SIZE)
 
 
 def plan_for(kin: ArmKinematics, path: TargetPath, q0: NDArray[np.float64], speed: NDArray[np.float64],
              settings: PlanSettings = PLAN_SEARCH, *, progress: Progress | None = None,
-             clearance: Clearance | None = None) -> FTPlan:
+             clearance: Clearance | None = None, seeds: dict[str, SeedMotion] | None = None) -> FTPlan:
     """The plan of ``path`` from ``q0`` under the joint speed limits ``speed`` (rad/s), no cache
-    (``progress``: see :func:`~ftcontrol.planning.planner.plan_motion`; ``clearance``: the
+    (``progress``, ``seeds``: see :func:`~ftcontrol.planning.planner.plan_motion`; ``clearance``: the
     obstacles' query, every planned and continued configuration keeps its margin)."""
     margin = 0.0 if clearance is None else clearance.margin
     problem = build_reach_problem(kin, path, samples=settings.samples, speed=speed, clearance=clearance,
                                   clearance_margin=margin)
-    return plan_motion(problem, q0, settings, progress=progress)
+    return plan_motion(problem, q0, settings, progress=progress, seeds=seeds)
 
 
 def cached_plan(sc: Scenario, kin: ArmKinematics, path: TargetPath, q0: NDArray[np.float64],
@@ -55,6 +61,8 @@ def cached_plan(sc: Scenario, kin: ArmKinematics, path: TargetPath, q0: NDArray[
     key = (*file_stamp(sc.model_path), sc.model.model_dump_json(), sc.path.model_dump_json(),
            np.asarray(q0, dtype=np.float64).tobytes(), np.asarray(start, dtype=np.float64).tobytes(),
            np.asarray(speed, dtype=np.float64).tobytes(), repr(settings), tuple(ob.model_dump_json() for ob in sc.obstacles),
-           json.dumps(obstacle_limit(sc), sort_keys=True))
-    return _CACHE.get_or_make(key, lambda: plan_for(kin, path, q0, speed, settings,
-                                                    clearance=Clearance.for_scenario(sc) if sc.obstacles else None))
+           json.dumps(obstacle_limit(sc), sort_keys=True),
+           sc.model_dump_json(exclude=_NOT_IN_SEEDS) if settings.seeds else "")
+    return _CACHE.get_or_make(key, lambda: plan_for(
+        kin, path, q0, speed, settings, clearance=Clearance.for_scenario(sc) if sc.obstacles else None,
+        seeds=seed_motions(sc, q0, settings.seeds)))

@@ -30,8 +30,23 @@ path (``f(q) = x_k`` for ``q in V_k``) and picks one per layer:
    back-tracked path of the best last node. It is optimal over the sampled graph (not over
    the manifold: the samples are the approximation).
 
-The minimum-norm nominal (the continuation of ``q_0`` with no self-motion) is always in the
-graph (its nodes are the first children), so the plan scores at least as well as it does.
+**Seed lanes.** The nominal motions of local strategies (``seeds``, by default ``min-norm``
+and ``relative-maximin``: :data:`DEFAULT_SEEDS`; each the strategy's run of the scenario
+without failures from the same ``q_0``, :mod:`ftcontrol.planning.seeds`) are given to
+:func:`plan_motion` as :class:`SeedMotion` records. At every layer ``k >= 1`` each seed's
+``q(t_k)`` (linear between its control steps), projected onto ``x_k`` by the same Newton
+iteration (a correction of the tracking error, micro-radians), is added to ``V_k`` beyond
+the selection, scored like every node and linked by the same test 3. (no exception for
+seeds). Its children are grown like any node's, so the plan can also leave a seed or join it.
+
+**Guarantee.** The minimum-norm nominal (the continuation of ``q_0`` with no self-motion)
+is always in the graph (its nodes are the first children), and so is every seed whose
+samples all project onto the path and whose consecutive samples all pass the link test
+(``FTPlan.seed_linked``); the DP is exact over the graph, so the plan's score is at least the
+nominal's and at least each linked seed's score, on the planner's lock instants, by the same
+oracle: ``score >= max(nominal_score, max_s seed_scores[s])``. (A seed that is not linked,
+because its run left the path or moved faster than a link allows between two samples,
+still lends its nodes but carries no guarantee; :attr:`FTPlan.seed_linked` says which.)
 """
 
 from __future__ import annotations
@@ -39,9 +54,9 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -49,12 +64,31 @@ from numpy.typing import ArrayLike, NDArray
 from ftcontrol.errors import InputError
 from ftcontrol.planning.oracle import ReachProblem, ReducedArmIK, lock_survives
 
-__all__ = ["PLAN_SEARCH", "FTPlan", "PlanSettings", "plan_motion"]
+__all__ = ["DEFAULT_SEEDS", "PLAN_SEARCH", "FTPlan", "PlanSettings", "SeedMotion", "plan_motion"]
 
 FloatArray = NDArray[np.float64]
 
 Progress = Callable[[int, int], None]
 """``progress(done, total)``: layers done of the total."""
+
+DEFAULT_SEEDS = ("min-norm", "relative-maximin")
+"""The local strategies whose nominal motions the planner searches by default (seed lanes)."""
+
+
+class SeedMotion(NamedTuple):
+    """A seed lane's source: a local strategy's nominal motion (its run without failures).
+
+    Attributes:
+        t: ``(T,)`` increasing times (s).
+        q: ``(T, n)`` joint angles at ``t`` (rad).
+    """
+
+    t: FloatArray
+    q: FloatArray
+
+    def at(self, times: FloatArray) -> FloatArray:
+        """``(len(times), n)`` the motion at ``times`` (linear between samples, held beyond)."""
+        return np.stack([np.interp(times, self.t, self.q[:, j]) for j in range(self.q.shape[1])], axis=1)
 
 
 @dataclass(frozen=True)
@@ -70,6 +104,9 @@ class PlanSettings:
         attractor_draws: inverse-kinematics draws per attractor layer.
         attractors: attractors kept per attractor layer (the best scored).
         seed: seeds the attractors' draws (the search is otherwise deterministic).
+        seeds: the local strategies whose nominal motions are searched as seed lanes (module
+            docstring); the callers that run the scenario (:mod:`ftcontrol.planning.cache`,
+            ``ftcontrol plan``) run them and pass them to :func:`plan_motion`.
     """
 
     samples: int = 48
@@ -79,8 +116,11 @@ class PlanSettings:
     attractor_draws: int = 24
     attractors: int = 2
     seed: int = 0
+    seeds: tuple[str, ...] = DEFAULT_SEEDS
 
     def __post_init__(self) -> None:
+        if not isinstance(self.seeds, tuple) or not all(isinstance(x, str) and x for x in self.seeds):
+            raise InputError(f"must be a tuple of strategy names, got {self.seeds!r}", field="seeds")
         for name, low in (("samples", 1), ("candidates", 1), ("lock_every", 1), ("attractor_every", 1),
                           ("attractor_draws", 0), ("attractors", 0)):
             v = getattr(self, name)
@@ -113,6 +153,11 @@ class FTPlan:
         planning_time: wall-clock seconds the plan took.
         settings: the search settings (``candidates`` resolved for the arm).
         nodes: configurations sampled over every layer.
+        seed_q: per seed lane, ``(N + 1, n)`` its motion as searched (projected onto the path;
+            NaN from the first sample that does not project).
+        seed_survives: per seed lane, ``(n, K)`` its verdicts (False where not on the path).
+        seed_linked: per seed lane, whether every sample projects and every link passes (the
+            plan's guarantee covers exactly these).
     """
 
     times: FloatArray
@@ -124,6 +169,14 @@ class FTPlan:
     planning_time: float
     settings: PlanSettings = field(default_factory=PlanSettings)
     nodes: int = 0
+    seed_q: dict[str, FloatArray] = field(default_factory=dict)
+    seed_survives: dict[str, NDArray[np.bool_]] = field(default_factory=dict)
+    seed_linked: dict[str, bool] = field(default_factory=dict)
+
+    @property
+    def seed_scores(self) -> dict[str, int]:
+        """Locks each seed lane survives (same instants, same oracle)."""
+        return {k: int(v.sum()) for k, v in self.seed_survives.items()}
 
     @property
     def score(self) -> int:
@@ -160,6 +213,10 @@ class FTPlan:
             "nominal_q": self.nominal_q.tolist(), "nominal_survives": self.nominal_survives.astype(int).tolist(),
             "settings": dataclasses.asdict(self.settings),
             "nodes": self.nodes,
+            "seeds": {name: {"score": int(self.seed_survives[name].sum()), "linked": self.seed_linked[name],
+                             "survives": self.seed_survives[name].astype(int).tolist(),
+                             "q": [[None if not math.isfinite(x) else float(x) for x in row] for row in q]}
+                      for name, q in self.seed_q.items()},
         }
 
 
@@ -172,6 +229,7 @@ class _Layer:
     back: NDArray[np.int64]  # (M,) DP predecessor
     score: NDArray[np.int64]  # (M,) locks survived here
     survives: NDArray[np.bool_]  # (M, n)
+    seed: NDArray[np.int64]  # (M,) the seed lane a node is a sample of (-1: none)
 
 
 def _null_basis(J: FloatArray) -> FloatArray:
@@ -287,8 +345,9 @@ def _link(prev: _Layer, q: FloatArray, bound: FloatArray) -> tuple[FloatArray, F
 
 
 def _grow(problem: ReachProblem, ik: ReducedArmIK, prev: _Layer, k: int, settings: PlanSettings,
-          attractors: FloatArray, lock: bool) -> _Layer:
-    """Layer ``k + 1`` from layer ``k``: children, selection, scores, links."""
+          attractors: FloatArray, lock: bool, seeds: FloatArray) -> _Layer:
+    """Layer ``k + 1`` from layer ``k``: children, selection, the seed lanes' samples
+    (``seeds``: ``(S, n)`` at sample ``k + 1``, NaN rows where off the path), scores, links."""
     cands, lanes, parents = [], [], []
     order = [0] + [int(a) for a in np.argsort(-prev.value, kind="stable") if a != 0]  # the nominal's node first
     for a in order:
@@ -296,18 +355,23 @@ def _grow(problem: ReachProblem, ik: ReducedArmIK, prev: _Layer, k: int, setting
             cands.append(c)
             lanes.append(lane if lane >= 0 else int(prev.lane[a]))
             parents.append(a)
-    if not cands:
+    on = [s for s in range(seeds.shape[0]) if np.all(np.isfinite(seeds[s]))]
+    if not cands and not on:
         raise _NoMotion(k + 1)
-    Q = np.array(cands)
-    lane_arr = np.asarray(lanes, dtype=np.int64)
-    par = np.asarray(parents, dtype=np.int64)
-    sel = _select(Q, lane_arr, prev.value[par], settings.kept(problem.n - problem.kinematics.m))
-    Q, lane_arr = Q[sel], lane_arr[sel]
     n = problem.n
+    Q = np.array(cands).reshape(-1, n)
+    lane_arr = np.asarray(lanes, dtype=np.int64)
+    if cands:
+        par = np.asarray(parents, dtype=np.int64)
+        sel = _select(Q, lane_arr, prev.value[par], settings.kept(problem.n - problem.kinematics.m))
+        Q, lane_arr = Q[sel], lane_arr[sel]
+    seed_arr = np.concatenate([np.full(Q.shape[0], -1, dtype=np.int64), np.asarray(on, dtype=np.int64)])
+    Q = np.concatenate([Q, seeds[on].reshape(-1, n)])
+    lane_arr = np.concatenate([lane_arr, np.full(len(on), -1, dtype=np.int64)])
     surv = np.array([_score(problem, ik, q, k + 1) for q in Q]) if lock else np.zeros((Q.shape[0], n), dtype=bool)
     score = surv.sum(axis=1).astype(np.int64)
     value, motion, back = _link(prev, Q, problem.link_bound(k))
-    return _Layer(Q, lane_arr, value + score, motion, back, score, surv)
+    return _Layer(Q, lane_arr, value + score, motion, back, score, surv, seed_arr)
 
 
 class _NoMotion(Exception):
@@ -317,14 +381,19 @@ class _NoMotion(Exception):
 
 
 def plan_motion(problem: ReachProblem, q0: ArrayLike, settings: PlanSettings = PLAN_SEARCH, *,
-                progress: Progress | None = None) -> FTPlan:
+                progress: Progress | None = None, seeds: Mapping[str, SeedMotion] | None = None) -> FTPlan:
     """Plan the nominal motion from ``q0`` along ``problem``'s samples (module docstring).
+
+    The plan's score is at least the minimum-norm nominal's and at least each linked seed
+    lane's (module docstring, *Guarantee*).
 
     Args:
         problem: the path at ``settings.samples + 1`` samples (build it with that many).
         q0: ``(n,)`` the start configuration (rad); projected onto the first sample.
         settings: the search settings.
         progress: called with ``(layers done, layers)`` after each layer.
+        seeds: the seed lanes' motions by strategy name (runs from ``q0``; the lanes start at
+            the plan's start, the seeds' own samples from ``t_1`` on). None: no seed lanes.
 
     Raises:
         InputError: ``problem`` has another number of samples than ``settings.samples + 1``,
@@ -341,24 +410,43 @@ def plan_motion(problem: ReachProblem, q0: ArrayLike, settings: PlanSettings = P
         raise InputError("the start configuration does not reach the path's first sample", field="q0")
     locks = np.arange(0, problem.samples, settings.lock_every, dtype=np.int64)
     s0 = _score(problem, ik, start, 0)
+    names = tuple(seeds or {})
+    lanes = _seed_lanes(problem, ik, start, [seeds[x] for x in names] if seeds else [])
     attractors = _attractors(problem, ik, settings)
     layers = [_Layer(start[None, :], np.full(1, -1, dtype=np.int64), np.array([float(s0.sum())]), np.zeros(1),
-                     np.zeros(1, dtype=np.int64), np.array([int(s0.sum())]), s0[None, :])]
+                     np.zeros(1, dtype=np.int64), np.array([int(s0.sum())]), s0[None, :], np.full(1, -1, dtype=np.int64))]
     total = problem.samples - 1
     try:
         for k in range(total):
             layers.append(_grow(problem, ik, layers[-1], k, settings, attractors,
-                                lock=(k + 1) % settings.lock_every == 0))
+                                lock=(k + 1) % settings.lock_every == 0, seeds=lanes[:, k + 1]))
             if progress is not None:
                 progress(k + 1, total)
     except _NoMotion as exc:
         raise InputError(f"the arm cannot follow the path from its start within its limits (sample {exc.k} of "
                          f"{total} is out of reach)", field="q0") from None
-    return _result(problem, layers, locks, settings, time.perf_counter() - t0)
+    return _result(problem, layers, locks, settings, time.perf_counter() - t0, names, lanes)
+
+
+def _seed_lanes(problem: ReachProblem, ik: ReducedArmIK, start: FloatArray, motions: list[SeedMotion]) -> FloatArray:
+    """``(S, N + 1, n)`` the seed lanes: sample 0 the plan's start, sample ``k`` the motion at
+    ``t_k`` projected onto ``x_k`` (Newton from it); NaN from the first sample that does not
+    project or comes nearer an obstacle than the margin (the lane ends there)."""
+    every = np.ones(problem.n, dtype=bool)
+    out = np.full((len(motions), problem.samples, problem.n), np.nan)
+    for s, motion in enumerate(motions):
+        raw = motion.at(problem.times)
+        out[s, 0] = start
+        for k in range(1, problem.samples):
+            sol, _ = ik.solve(raw[k], every, k)
+            if sol is None or problem.blocked(sol):
+                break
+            out[s, k] = sol
+    return out
 
 
 def _result(problem: ReachProblem, layers: list[_Layer], locks: NDArray[np.int64], settings: PlanSettings,
-            elapsed: float) -> FTPlan:
+            elapsed: float, names: tuple[str, ...] = (), lanes: FloatArray | None = None) -> FTPlan:
     """Back-track the DP and the nominal (first children) and assemble the plan."""
     last = layers[-1]
     key = np.where(np.isfinite(last.value), last.value * 1e6 - last.motion, -np.inf)
@@ -377,4 +465,18 @@ def _result(problem: ReachProblem, layers: list[_Layer], locks: NDArray[np.int64
     nominal_surv = np.array([layer.survives[0] for layer in layers])[locks].T
     nodes = int(sum(layer.q.shape[0] for layer in layers))
     resolved = dataclasses.replace(settings, candidates=settings.kept(problem.n - problem.kinematics.m))
-    return FTPlan(problem.times.copy(), q, locks, plan_surv, nominal_q, nominal_surv, elapsed, resolved, nodes)
+    seed_q, seed_surv, seed_linked = {}, {}, {}
+    for s, name in enumerate(names):
+        assert lanes is not None
+        lane = lanes[s]
+        surv_s = np.zeros((problem.samples, problem.n), dtype=bool)
+        for k, layer in enumerate(layers):
+            hit = np.flatnonzero(layer.seed == s) if k else np.zeros(1, dtype=np.int64)
+            if hit.size:
+                surv_s[k] = layer.survives[int(hit[0])]
+        seed_q[name] = lane.copy()
+        seed_surv[name] = surv_s[locks].T
+        seed_linked[name] = bool(np.all(np.isfinite(lane)) and all(
+            np.all(np.abs(lane[k + 1] - lane[k]) <= problem.link_bound(k) + 1e-12) for k in range(problem.samples - 1)))
+    return FTPlan(problem.times.copy(), q, locks, plan_surv, nominal_q, nominal_surv, elapsed, resolved, nodes,
+                  seed_q, seed_surv, seed_linked)

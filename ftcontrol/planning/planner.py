@@ -35,8 +35,8 @@ and ``relative-maximin``: :data:`DEFAULT_SEEDS`; each the strategy's run of the 
 without failures from the same ``q_0``, :mod:`ftcontrol.planning.seeds`) are given to
 :func:`plan_motion` as :class:`SeedMotion` records. At every layer ``k >= 1`` each seed's
 ``q(t_k)`` (linear between its control steps), projected onto ``x_k`` by the same Newton
-iteration (a correction of the tracking error, micro-radians), is added to ``V_k`` beyond
-the selection, scored like every node and linked by the same test 3. (no exception for
+iteration (a correction of the tracking error: under 1 mrad on the default scenario), is
+added to ``V_k`` beyond the selection, scored like every node and linked by the same test 3. (no exception for
 seeds). Its children are grown like any node's, so the plan can also leave a seed or join it.
 
 **Guarantee.** The minimum-norm nominal (the continuation of ``q_0`` with no self-motion)

@@ -121,6 +121,8 @@ class PlanSettings:
     def __post_init__(self) -> None:
         if not isinstance(self.seeds, tuple) or not all(isinstance(x, str) and x for x in self.seeds):
             raise InputError(f"must be a tuple of strategy names, got {self.seeds!r}", field="seeds")
+        if "ft-plan" in self.seeds:  # its nominal is this plan
+            raise InputError("ft-plan cannot seed its own plan (name local strategies)", field="seeds")
         for name, low in (("samples", 1), ("candidates", 1), ("lock_every", 1), ("attractor_every", 1),
                           ("attractor_draws", 0), ("attractors", 0)):
             v = getattr(self, name)

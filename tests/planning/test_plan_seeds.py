@@ -92,3 +92,5 @@ def test_seeds_are_part_of_the_cache_key_and_of_plan_json(tmp_path) -> None:  # 
     assert doc["min-norm"]["score"] == with_seeds.seed_scores["min-norm"] and doc["min-norm"]["linked"] is True
     with pytest.raises(InputError, match="seeds"):
         PlanSettings(seeds=["min-norm"])  # type: ignore[arg-type]
+    with pytest.raises(InputError, match="ft-plan"):
+        PlanSettings(seeds=("ft-plan",))

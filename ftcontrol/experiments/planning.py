@@ -5,8 +5,8 @@ same settings unless ``--samples`` / ``--candidates`` change them), from the sta
 configuration the simulation would use, under the arm's joint speed limits. ``plan.json``
 holds the planned ``q(t)``, its score (the single locks it survives, by the reachability
 oracle), the minimum-norm nominal's score and motion, the seed lanes' (``seeds``: the local
-strategies' nominal motions, each scored the same way; the plan scores at least each), the per-(joint, instant) verdicts of
-both and the planning time. It is written atomically into a claimed output folder
+strategies' nominal motions, each scored the same way; the plan scores at least each), the
+per-(joint, instant) verdicts and the planning time (with the seed runs). It is written atomically into a claimed output folder
 (:mod:`ftcontrol.io.outdir`: marker, lock, ``--force`` on ftcontrol's folders only).
 """
 
@@ -25,7 +25,6 @@ from ftcontrol.io.filenames import PLAN_JSON
 from ftcontrol.planning.cache import plan_for
 from ftcontrol.sim.clearance import Clearance
 from ftcontrol.planning.planner import PLAN_SEARCH, FTPlan
-from ftcontrol.planning.seeds import seed_motions
 from ftcontrol.sim.scenario import Scenario
 from ftcontrol.sim.simulation import build_simulation
 
@@ -57,9 +56,8 @@ def plan_scenario(sc: Scenario, out: Callable[[], Path], *, samples: int | None 
     get_strategy(secondary, field="[controller].ft_secondary")
     sim = build_simulation(sc, strategy=secondary)  # ft-plan's start: its unbound objective is the secondary
     clearance = Clearance.for_scenario(sc) if sc.obstacles else None  # the planned motion keeps clear of them
-    seeds = seed_motions(sc, sim.q0, settings.seeds)  # the local strategies' nominal motions: seed lanes
     plan = _with_progress(lambda progress: plan_for(sim.kinematics, sim.path, sim.q0, sim.controller.velocity_limits,
-                                                    settings, progress=progress, clearance=clearance, seeds=seeds), show)
+                                                    settings, progress=progress, clearance=clearance, scenario=sc), show)
     path = atomic_write_json(out() / PLAN_FILE, plan_document(sc, sim.kinematics.joint_names, plan))
     return plan, path
 

@@ -15,7 +15,9 @@ first cell, run before the workers fork, plans the first variant for all of them
 
 from __future__ import annotations
 
+import dataclasses
 import json
+import time
 from typing import Any
 
 import numpy as np
@@ -44,14 +46,24 @@ _CACHE: LRUCache[tuple[Any, ...], FTPlan] = LRUCache(CACHE_SIZE)
 
 def plan_for(kin: ArmKinematics, path: TargetPath, q0: NDArray[np.float64], speed: NDArray[np.float64],
              settings: PlanSettings = PLAN_SEARCH, *, progress: Progress | None = None,
-             clearance: Clearance | None = None, seeds: dict[str, SeedMotion] | None = None) -> FTPlan:
+             clearance: Clearance | None = None, scenario: Scenario | None = None) -> FTPlan:
     """The plan of ``path`` from ``q0`` under the joint speed limits ``speed`` (rad/s), no cache
-    (``progress``, ``seeds``: see :func:`~ftcontrol.planning.planner.plan_motion`; ``clearance``: the
-    obstacles' query, every planned and continued configuration keeps its margin)."""
+    (``progress``: see :func:`~ftcontrol.planning.planner.plan_motion`; ``clearance``: the
+    obstacles' query, every planned and continued configuration keeps its margin).
+
+    With ``scenario`` (the one ``path`` comes from) the seed strategies ``settings.seeds`` are
+    run from ``q0`` (:func:`~ftcontrol.planning.seeds.seed_motions`) and searched as seed lanes;
+    the plan's ``planning_time`` includes those runs. Without it, no seed lanes."""
+    t0 = time.perf_counter()
+    seeds: dict[str, SeedMotion] | None = None
+    if scenario is not None and settings.seeds:
+        seeds = seed_motions(scenario, q0, settings.seeds)
+    seeding = time.perf_counter() - t0
     margin = 0.0 if clearance is None else clearance.margin
     problem = build_reach_problem(kin, path, samples=settings.samples, speed=speed, clearance=clearance,
                                   clearance_margin=margin)
-    return plan_motion(problem, q0, settings, progress=progress, seeds=seeds)
+    plan = plan_motion(problem, q0, settings, progress=progress, seeds=seeds)
+    return dataclasses.replace(plan, planning_time=plan.planning_time + seeding) if seeds else plan
 
 
 def cached_plan(sc: Scenario, kin: ArmKinematics, path: TargetPath, q0: NDArray[np.float64],
@@ -64,5 +76,4 @@ def cached_plan(sc: Scenario, kin: ArmKinematics, path: TargetPath, q0: NDArray[
            json.dumps(obstacle_limit(sc), sort_keys=True),
            sc.model_dump_json(exclude=_NOT_IN_SEEDS) if settings.seeds else "")
     return _CACHE.get_or_make(key, lambda: plan_for(
-        kin, path, q0, speed, settings, clearance=Clearance.for_scenario(sc) if sc.obstacles else None,
-        seeds=seed_motions(sc, q0, settings.seeds)))
+        kin, path, q0, speed, settings, clearance=Clearance.for_scenario(sc) if sc.obstacles else None, scenario=sc))

@@ -152,7 +152,8 @@ class FTPlan:
         survives: ``(n, K)`` bool, the plan's lock of joint ``i`` at ``lock_instants[b]`` survives.
         nominal_q: ``(N + 1, n)`` the minimum-norm nominal (the continuation of ``q_0``).
         nominal_survives: ``(n, K)`` the same verdicts for the nominal.
-        planning_time: wall-clock seconds the plan took.
+        planning_time: wall-clock seconds the plan took (with the seed runs when
+            :func:`~ftcontrol.planning.cache.plan_for` ran them).
         settings: the search settings (``candidates`` resolved for the arm).
         nodes: configurations sampled over every layer.
         seed_q: per seed lane, ``(N + 1, n)`` its motion as searched (projected onto the path;

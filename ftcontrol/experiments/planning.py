@@ -26,7 +26,7 @@ from ftcontrol.planning.cache import plan_for
 from ftcontrol.sim.clearance import Clearance
 from ftcontrol.planning.planner import PLAN_SEARCH, FTPlan
 from ftcontrol.sim.scenario import Scenario
-from ftcontrol.sim.simulation import build_simulation
+from ftcontrol.sim.simulation import build_simulation, seed_motions
 
 __all__ = ["PLAN_FILE", "plan_document", "plan_scenario"]
 
@@ -57,7 +57,8 @@ def plan_scenario(sc: Scenario, out: Callable[[], Path], *, samples: int | None 
     sim = build_simulation(sc, strategy=secondary)  # ft-plan's start: its unbound objective is the secondary
     clearance = Clearance.for_scenario(sc) if sc.obstacles else None  # the planned motion keeps clear of them
     plan = _with_progress(lambda progress: plan_for(sim.kinematics, sim.path, sim.q0, sim.controller.velocity_limits,
-                                                    settings, progress=progress, clearance=clearance, scenario=sc), show)
+                                                    settings, progress=progress, clearance=clearance, scenario=sc,
+                                                    seed_runner=seed_motions), show)
     path = atomic_write_json(out() / PLAN_FILE, plan_document(sc, sim.kinematics.joint_names, plan))
     return plan, path
 

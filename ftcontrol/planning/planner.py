@@ -32,7 +32,7 @@ path (``f(q) = x_k`` for ``q in V_k``) and picks one per layer:
 
 **Seed lanes.** The nominal motions of local strategies (``seeds``, by default ``min-norm``
 and ``relative-maximin``: :data:`DEFAULT_SEEDS`; each the strategy's run of the scenario
-without failures from the same ``q_0``, :mod:`ftcontrol.planning.seeds`) are given to
+without failures from the same ``q_0``, :func:`ftcontrol.sim.simulation.seed_motions`) are given to
 :func:`plan_motion` as :class:`SeedMotion` records. At every layer ``k >= 1`` each seed's
 ``q(t_k)`` (linear between its control steps), projected onto ``x_k`` by the same Newton
 iteration (a correction of the tracking error: under 1 mrad on the default scenario), is

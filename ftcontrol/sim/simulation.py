@@ -70,7 +70,7 @@ from ftcontrol.sim.ft_limits import FTCertificate
 from ftcontrol.sim.clearance import Clearance
 from ftcontrol.control.strategies.ftplan import PlannedNominal
 from ftcontrol.planning.cache import cached_plan
-from ftcontrol.planning.planner import FTPlan
+from ftcontrol.planning.planner import FTPlan, SeedMotion
 from ftcontrol.sim.model_error import ControllerModel, controller_model
 from ftcontrol.sim.path_cache import PathMemo, memo_path
 from ftcontrol.sim.run_state import RunCheckpoint, RunState, restore_checkpoint, take_checkpoint
@@ -84,7 +84,7 @@ from ftcontrol.sim.trajectories import Path as TargetPath
 from ftcontrol.sim.trajectories import PathSample
 
 __all__ = ["FailureSpec", "RunEstimate", "Simulation", "build_simulation", "check_estimate", "estimate_run",
-           "LOCK_SOLREF_FACTOR"]
+           "seed_motions", "LOCK_SOLREF_FACTOR"]
 
 FloatArray = NDArray[np.float64]
 
@@ -516,7 +516,7 @@ def build_simulation(sc: Scenario, *, strategy: str | None = None, limits: Seque
     cert = certified[0] if certified else None
     plan = None
     if isinstance(setup.objective, PlannedNominal):
-        plan = cached_plan(sc, ckin, memo.path, q0, ctrl.velocity_limits)
+        plan = cached_plan(sc, ckin, memo.path, q0, ctrl.velocity_limits, seed_runner=seed_motions)
         setup.objective.bind(plan.at)
     return Simulation(sc, model, d, kin, ctrl, memo.path, failures, q0, substeps, actuation, brake_ids, cert, memo, plan=plan, controller_model=cm)
 
@@ -553,3 +553,26 @@ def _check_reachable(sc: Scenario, kin: ArmKinematics, d: mujoco.MjData, path: T
             source=sc.source,
             field="[path]",
         )
+
+
+def seed_motions(sc: Scenario, q0: NDArray[np.float64], strategies: Sequence[str]) -> dict[str, SeedMotion]:
+    """The planner's seed lanes (:class:`~ftcontrol.planning.planner.SeedMotion`): each of
+    ``strategies``' runs of ``sc`` without failures from ``q0`` (rad), as
+    :class:`~ftcontrol.planning.planner.SeedMotion` records (the control steps' times and
+    measured joint angles). A seed is the strategy's MuJoCo run of the scenario without its
+    ``[[failures]]`` (the motion the risk map judges), started from the plan's start ``q0``
+    (``[initial] mode = "q"``); the planner samples it at its layer instants and projects it
+    onto the path, so the plan survives at least as many locks as each linked seed
+    (:func:`~ftcontrol.planning.planner.plan_motion`). Passed to
+    :func:`~ftcontrol.planning.cache.cached_plan` as its ``seed_runner``.
+
+    Raises:
+        ScenarioError, InputError: a strategy that does not apply to the arm (its own one-line error).
+    """
+    free = sc.with_overrides(failures=[], initial={"mode": "q", "q": [float(x) for x in np.asarray(q0)]})
+    out: dict[str, SeedMotion] = {}
+    for name in strategies:
+        rec = build_simulation(free, strategy=name).run()
+        n = rec.size
+        out[name] = SeedMotion(np.asarray(rec.t[:n], dtype=np.float64).copy(), np.asarray(rec.q[:n], dtype=np.float64).copy())
+    return out

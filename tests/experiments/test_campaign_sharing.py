@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 import ftcontrol.core.kinematics as kinematics_module
+import ftcontrol.sim.simulation as simulation_module
 import ftcontrol.sim.start as start_module
 from ftcontrol.experiments.campaign import TIMING_COLUMNS, execute_local, resolve_campaign
 from ftcontrol.experiments.campaign.cells import prefix_key, run_cell, sharing_order
@@ -60,6 +61,13 @@ def _count_resumes(monkeypatch: pytest.MonkeyPatch) -> Counter[str]:
         return plain(self, *args, **kw)
 
     monkeypatch.setattr(Simulation, "run", run)
+    seeds = simulation_module.seed_motions
+
+    def seed_motions(sc: Any, q0: Any, strategies: Any) -> Any:  # ft-plan's seed lanes: one run per strategy
+        counts["seed runs"] += len(strategies)
+        return seeds(sc, q0, strategies)
+
+    monkeypatch.setattr(simulation_module, "seed_motions", seed_motions)
     return counts
 
 
@@ -73,7 +81,8 @@ def test_shared_cells_give_the_rows_of_fresh_cells(tmp_path: Path, monkeypatch: 
     shared = _shared_rows(path, plan.cells)
     groups = {prefix_key(c) for c in plan.cells}
     # each group's first cell runs from the start; every other one goes on from a checkpoint
-    assert counts == {"from start": len(groups), "resumed": len(plan.cells) - len(groups)}
+    seed_runs = counts.pop("seed runs", 0)  # the plan's seed lanes (none when the plan was cached)
+    assert counts == {"from start": len(groups) + seed_runs, "resumed": len(plan.cells) - len(groups)}
     fresh = {c.cell_id: _comparable(run_cell(path, c, share=False)) for c in plan.cells}
     assert not any(r["error"] != "''" for r in fresh.values())
     assert shared == fresh

@@ -1,4 +1,4 @@
-"""The planner's seed lanes (ftcontrol.planning.planner, ftcontrol.planning.seeds): the plan
+"""The planner's seed lanes (ftcontrol.planning.planner, ftcontrol.sim.simulation.seed_motions): the plan
 never scores below a local strategy's nominal motion it could have chosen. Each seed's score
 is recomputed here independently of the dynamic programme (the oracle's survival map of the
 seed's searched motion), and the seed motion is checked against the physics run it came from."""
@@ -16,9 +16,8 @@ from ftcontrol.errors import InputError
 from ftcontrol.planning.cache import cached_plan
 from ftcontrol.planning.oracle import build_reach_problem, survival_map
 from ftcontrol.planning.planner import DEFAULT_SEEDS, PlanSettings, plan_motion
-from ftcontrol.planning.seeds import seed_motions
 from ftcontrol.sim.scenario import load_scenario
-from ftcontrol.sim.simulation import build_simulation
+from ftcontrol.sim.simulation import build_simulation, seed_motions
 
 
 def _check_at_least_seeds(sim, pr, plan, seeds) -> None:  # type: ignore[no-untyped-def]
@@ -79,15 +78,15 @@ def test_seeds_are_part_of_the_cache_key_and_of_plan_json(tmp_path) -> None:  # 
     sim = build_simulation(sc, strategy="relative-maximin")
     small = PlanSettings(samples=6, candidates=3, attractor_draws=2)
     args = (sc, sim.kinematics, sim.path, sim.q0, sim.controller.velocity_limits)
-    with_seeds = cached_plan(*args, small)
-    without = cached_plan(*args, dataclasses.replace(small, seeds=()))
+    with_seeds = cached_plan(*args, small, seed_runner=seed_motions)
+    without = cached_plan(*args, dataclasses.replace(small, seeds=()), seed_runner=seed_motions)
     assert with_seeds is not without and without.seed_q == {} and set(with_seeds.seed_q) == set(DEFAULT_SEEDS)
-    assert cached_plan(*args, small) is with_seeds
-    only_mn = cached_plan(*args, dataclasses.replace(small, seeds=("min-norm",)))
+    assert cached_plan(*args, small, seed_runner=seed_motions) is with_seeds
+    only_mn = cached_plan(*args, dataclasses.replace(small, seeds=("min-norm",)), seed_runner=seed_motions)
     assert set(only_mn.seed_q) == {"min-norm"}
     # a controller setting changes the seed runs: a new plan
     other = sc.with_overrides(controller={"gain": sc.controller.gain * 2})
-    assert cached_plan(other, *args[1:], small) is not with_seeds
+    assert cached_plan(other, *args[1:], small, seed_runner=seed_motions) is not with_seeds
     doc = with_seeds.to_dict()["seeds"]
     assert doc["min-norm"]["score"] == with_seeds.seed_scores["min-norm"] and doc["min-norm"]["linked"] is True
     with pytest.raises(InputError, match="seeds"):

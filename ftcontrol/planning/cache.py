@@ -6,7 +6,7 @@ made, so they share one plan. :func:`~ftcontrol.planning.planner.plan_motion` is
 deterministic in its inputs; the key holds all of them: the model file (path, size,
 modification time), the scenario's ``[model]`` and ``[path]`` sections, the start
 configuration's bytes, the start target, the speed limits and the search settings (the
-seed strategies among them) and, when the settings search seed lanes, the whole scenario
+seed strategies among them) and, when the settings search seed lanes and a seed runner is given, the whole scenario
 but its name, description, start and failures (the seeds are its runs, :func:`ftcontrol.sim.simulation.seed_motions`). A hit
 returns the same frozen :class:`~ftcontrol.planning.planner.FTPlan`: results are the same as
 without the cache. (Each worker process of a campaign plans each variant it meets once; the
@@ -83,8 +83,7 @@ def cached_plan(sc: Scenario, kin: ArmKinematics, path: TargetPath, q0: NDArray[
            np.asarray(q0, dtype=np.float64).tobytes(), np.asarray(start, dtype=np.float64).tobytes(),
            np.asarray(speed, dtype=np.float64).tobytes(), repr(settings), tuple(ob.model_dump_json() for ob in sc.obstacles),
            json.dumps(obstacle_limit(sc), sort_keys=True),
-           sc.model_dump_json(exclude=_NOT_IN_SEEDS) if settings.seeds and seed_runner is not None else "",
-           getattr(seed_runner, "__qualname__", repr(seed_runner)))
+           sc.model_dump_json(exclude=_NOT_IN_SEEDS) if settings.seeds and seed_runner is not None else "")
     return _CACHE.get_or_make(key, lambda: plan_for(
         kin, path, q0, speed, settings, clearance=Clearance.for_scenario(sc) if sc.obstacles else None, scenario=sc,
         seed_runner=seed_runner))

@@ -196,6 +196,8 @@ def _tolerance_line(ax: Any, tol: float, ylabel: str) -> None:
         ax.annotate(f"tolerance {tol:g} {unit}: above this range", xy=(0.0, 1.0), xycoords="axes fraction",
                     xytext=(3, -10), textcoords="offset points", fontsize=7, color="red")
         return
+    if tol >= hi:  # the line and its label inside the axes, not over the title
+        ax.set_ylim(lo, tol * (2.0 if ax.get_yscale() == "log" else 1.15))
     ax.axhline(tol, color="red", ls="--", lw=1.0, alpha=0.8)
     ax.annotate("tolerance", xy=(0.0, tol), xycoords=("axes fraction", "data"), xytext=(3, 2),
                 textcoords="offset points", fontsize=7, color="red")
